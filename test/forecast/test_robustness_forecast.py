@@ -404,10 +404,9 @@ def test_a_body_axis_far_out_of_the_plane_of_fall_is_said() -> None:
     assert codes(slightly) == []  # 30 deg out of the plane: within the limit
 
 
-# -- the fall path is bounded: needs change D in termination.py ---------------------------------
+# -- the fall path is bounded ---------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="needs change D in termination.py (docs/robustness.md)")
 @pytest.mark.parametrize(
     ("label", "changes", "vehicle"),
     [

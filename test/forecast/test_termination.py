@@ -261,6 +261,7 @@ RECORD_KEYS = {
     "solve_time_s",
     "ensemble_solve_time_s",
     "latency_s",
+    "warnings",
 }
 
 

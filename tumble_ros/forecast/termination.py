@@ -27,7 +27,7 @@ import json
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -226,13 +226,19 @@ class TerminationForecast:
         if trajectory is None or trajectory.t_s.size == 0:
             return None
         duration = float(trajectory.t_s[-1])
-        fine = trajectory.resampled(max(PATH_INTERVAL_S, duration / PATH_MAX_POSES))
+        # A fast tumble or a small model.max_step_s takes thousands of steps: they are dense
+        # already, and resampled() would keep every one. Either way, thin evenly to the cap (the
+        # release and the impact kept): the message, and building it, stay bounded.
+        fine = trajectory
+        if trajectory.t_s.size < PATH_MAX_POSES:
+            fine = trajectory.resampled(max(PATH_INTERVAL_S, duration / PATH_MAX_POSES))
+        keep = np.unique(np.linspace(0, fine.t_s.size - 1, PATH_MAX_POSES).round().astype(np.intp))
         return FallPath(
             start_s=self.stamp_s,
-            elapsed_s=np.asarray(fine.t_s, dtype=np.float64),
-            positions_m=np.asarray(planar_to_world(self.planar, fine.x_m, fine.z_m)),
+            elapsed_s=np.asarray(fine.t_s[keep], dtype=np.float64),
+            positions_m=np.asarray(planar_to_world(self.planar, fine.x_m[keep], fine.z_m[keep])),
             orientations_xyzw=np.asarray(
-                planar_attitude_to_quaternion(self.planar, fine.attitude_rad)
+                planar_attitude_to_quaternion(self.planar, fine.attitude_rad[keep])
             ),
         )
 
@@ -494,6 +500,7 @@ def termination_record(
     result: TerminationForecast | None = None,
     coalesced_into: int | None = None,
     latency_s: float | None = None,
+    warnings: Sequence[str] = (),
 ) -> dict[str, Any]:
     """The ``debris/forecast`` audit record of one termination, as a JSON-ready dict.
 
@@ -530,6 +537,8 @@ def termination_record(
     included); ``impact_spread`` (``members_landed``, ``sigma_east_m``, ``sigma_north_m``,
     ``max_radius_m``) and ``fall_modes`` (members per mode among those that landed) describe the
     impact points published on ``debris/impact_points``.
+    warnings : sequence of str, optional
+        Where the forecast leaves its models' validity (`tumble_ros.forecast.validity`).
     """
     record: dict[str, Any] = {
         "seq": int(seq),
@@ -558,6 +567,7 @@ def termination_record(
         "solve_time_s": None,
         "ensemble_solve_time_s": None,
         "latency_s": _finite_or_none(latency_s),
+        "warnings": [str(w) for w in warnings],
     }
     if lookup is not None:
         state = lookup.state
