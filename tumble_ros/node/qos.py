@@ -20,8 +20,11 @@ def _keep_last(depth: int, reliable: bool, transient_local: bool = False) -> QoS
 #: subscription also matches a reliable publisher. (rclpy's qos_profile_sensor_data keeps 5.)
 STATE_QOS = _keep_last(10, reliable=False)
 
-#: ``flight_termination`` and ``flight_termination/stamped``: reliable, keep last 10.
-TERMINATION_QOS = _keep_last(10, reliable=True)
+#: ``flight_termination`` and ``flight_termination/stamped``: reliable; publishers keep the last 10
+#: (INTERFACE.md). The node's readers keep up to 1000 unread: a keep-last reader overwrites the
+#: oldest unread sample when full, so with 10 a burst at 100/s while the executor is held up for
+#: 0.1 s would lose terminations before any callback saw them. (Depth is not matched by DDS.)
+TERMINATION_QOS = _keep_last(1000, reliable=True)
 
 #: The latched outputs: reliable, transient local, keep last 1 (a late console gets the latest).
 LATCHED_QOS = _keep_last(1, reliable=True, transient_local=True)
