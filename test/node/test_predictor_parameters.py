@@ -100,6 +100,8 @@ def test_descriptors_come_from_the_schema(probe: Any) -> None:
         ("vehicle.mass_kg", "heavy", "expected a double"),
         ("model.kind", "warp", "must be one of exact, free_fall"),
         ("ensemble.fragment_weights", [1.0, -2.0], "ensemble.fragment_weights: must be [0, 1e+06]"),
+        # three debris classes in the defaults: two weights do not make an ensemble
+        ("ensemble.fragment_weights", [0.5, 0.5], "one weight per fragment mass fraction"),
         ("vehicle.aero_table", "/no/such/table.csv", "cannot read aero table"),
     ],
 )

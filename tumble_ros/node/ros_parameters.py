@@ -28,6 +28,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from tumble_ros.forecast.ensemble import Dispersions
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.termination import RecordContext, parameters_hash
 from tumble_ros.parameters import (
@@ -170,11 +171,13 @@ class PredictorConfig:
         Raises
         ------
         ParameterError
-            If the set does not make a model (unreadable aero table, inconsistent values).
+            If the set does not make a model (unreadable aero table, inconsistent values) or
+            an ensemble (one weight per debris class).
         """
         values = dict(values)
         try:
             model = FallModel.from_parameters(values)
+            Dispersions.from_parameters(values)  # checks the debris classes against their weights
             origin = GeodeticOrigin(
                 _number(values, "origin.latitude_deg"),
                 _number(values, "origin.longitude_deg"),
@@ -183,7 +186,7 @@ class PredictorConfig:
         except ParameterError:
             raise
         except (ValueError, OSError, KeyError) as exc:
-            raise ParameterError(f"the parameters do not make a fall model: {exc}") from None
+            raise ParameterError(f"the parameters do not make a forecast: {exc}") from None
         return cls(
             values=values, model=model, origin=origin, parameters_hash=parameters_hash(values)
         )
@@ -209,6 +212,7 @@ class PredictorConfig:
             ensemble_seed=int(_number(self.values, "ensemble.seed")),
             parameters_hash=self.parameters_hash,
             world_frame=self.world_frame,
+            ensemble_size=int(_number(self.values, "ensemble.size")),
         )
 
 
@@ -233,6 +237,14 @@ class SchemaParameters:
         self._node = node
         self._on_change = on_change
         defaults = default_parameters()
+        # An integer in the parameter file for a double (``mass_kg: 780000``) is that double, as
+        # for tumble-forecast --params and a live set (_pre_set). rclpy checks the declared
+        # type against the override before any callback of ours runs, and has no public
+        # accessor for the overrides.
+        overrides = node._parameter_overrides  # noqa: SLF001
+        for name in PARAMETERS:
+            if name in overrides:
+                overrides[name] = _widened(overrides[name])
         values: dict[str, ParameterValue] = {}
         for name, spec in PARAMETERS.items():
             try:
