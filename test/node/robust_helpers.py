@@ -46,13 +46,6 @@ ORIGIN = GeodeticOrigin(
 )
 
 
-def needs_node_change(change: str) -> pytest.MarkDecorator:
-    """Marks a test that needs a change in a file this change may not edit (docs/robustness.md,
-    "Changes pending in the node"); strict, so that the change, once made, fails the test until
-    the marker is removed."""
-    return pytest.mark.xfail(strict=True, reason=f"needs node change {change} (docs/robustness.md)")
-
-
 def stamp_msg(stamp_ns: int) -> Time:
     sec, nanosec = divmod(stamp_ns, NS)
     return Time(sec=sec, nanosec=nanosec)

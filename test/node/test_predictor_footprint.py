@@ -414,13 +414,15 @@ def test_a_termination_during_a_refresh_is_answered_before_that_refresh_goes_out
     probe: Any, live: LivePicture
 ) -> None:
     """An ordering check: the refresh's own stamps show the termination arrived while it was
-    computing; then the record must have been published before that refresh's messages."""
+    computing; then the record must have been published before that refresh's messages. (On a
+    loaded machine the termination may come between two refreshes: then try again.)"""
+    ATTEMPTS = 8  # noqa: N806
     set_parameters(probe, ensemble__size=LARGE_ENSEMBLE)
     try:
         with streaming(probe, Climb()):
-            for _ in range(3):
+            for _ in range(ATTEMPTS):
                 start = live.count("debris/footprint_geojson")
-                before = live.wait_for(
+                live.wait_for(
                     "debris/footprint_geojson",
                     lambda m: json.loads(m.data)["properties"]["ensemble_size"] == LARGE_ENSEMBLE,
                     start=start,
@@ -428,17 +430,19 @@ def test_a_termination_during_a_refresh_is_answered_before_that_refresh_goes_out
                 # The next refresh starts as soon as this one is out (it takes longer than the
                 # period): terminate now, while it computes.
                 record = terminate(probe)
-                seq = props(before)["refresh_seq"] + 1
+                # the first refresh computed after the termination arrived
                 during = live.wait_for(
                     "debris/footprint_geojson",
-                    lambda m, seq=seq: json.loads(m.data)["properties"]["refresh_seq"] == seq,
+                    lambda m, t=record["termination_stamp_s"]: (
+                        json.loads(m.data)["properties"]["refresh_computed_s"] > t
+                    ),
                     start=start,
                 )
                 p = props(during)
-                if p["refresh_started_s"] < record["termination_stamp_s"] < p["refresh_computed_s"]:
+                if p["refresh_started_s"] < record["termination_stamp_s"]:
                     break
             else:
-                pytest.fail("no termination arrived during a refresh in three attempts")
+                pytest.fail(f"no termination arrived during a refresh in {ATTEMPTS} attempts")
         assert record["status"] == "ok" and record["ensemble_size"] == LARGE_ENSEMBLE
         published = live.wait_for(
             "debris/forecast", lambda m: json.loads(m.data)["seq"] == record["seq"]

@@ -98,12 +98,6 @@ def _impact(record: dict[str, Any]) -> np.ndarray:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="regression found at the end of session 1: since the footprint worker and the new "
-    "input validation landed, the node's stamped forecast of the replayed flight differs from "
-    "the core's offline forecast (59 m); open, to be fixed before issue 5 is resolved",
-    strict=False,
-)
 def test_two_replays_give_the_same_forecast_as_the_core_offline(probe: Any) -> None:
     probe.wait_connected()
     seen = max((r["seq"] for r in probe.records()), default=0)

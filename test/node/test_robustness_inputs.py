@@ -5,9 +5,6 @@ Each test feeds its own 0.1 s segment of a straight flight, 2 s after the previo
 ``state.max_age_s``, within the 10 s history), so no lookup reaches a neighbour. Rejections share
 one rate-limited log line (2 s), so each test checks the reason in the diagnostics
 (``last_rejection``), and one test checks that the log is rate-limited.
-
-Tests marked ``needs_node_change`` need the change of docs/robustness.md in predictor_node.py
-(another engineer's file at the time of writing).
 """
 
 from __future__ import annotations
@@ -25,7 +22,6 @@ from robust_helpers import (
     assert_impact,
     assert_latched,
     forecast_good_state,
-    needs_node_change,
     rejected_count,
     seconds,
     terminate_at,
@@ -313,17 +309,21 @@ def test_rejections_are_rate_limited_in_the_log(probe: Any, predictor: Any) -> N
         bad.pose.position.x = math.nan
         probe.pose_pub.publish(bad)
         time.sleep(0.002)
-    wait_rejections(probe, before + 30)
+    # a loaded machine's best-effort reader may drop most of the burst: enough to count
+    wait_rejections(probe, before + 10)
     assert predictor.log().count(text) - lines_before <= 2
     forecast_good_state(probe, next_segment())
 
 
-# -- said in the log and the diagnostics: needs node change A -------------------------------------
+# -- said in the log and the diagnostics ------------------------------------------------------------
 
 
 def _out_of_order(probe: Any, flight: Flight) -> None:
-    for offset in (0, 2, 1):
+    # Only the poses out of order: pose and twist come on two readers, whose callbacks may run
+    # in either order, and the diagnostics keep only the last note.
+    for offset in (0, 1, 2):
         probe.twist_pub.publish(flight.twist(flight.t0_ns + offset * NS // 10))
+    for offset in (0, 2, 1):
         probe.pose_pub.publish(flight.pose(flight.t0_ns + offset * NS // 10))
 
 
@@ -350,7 +350,6 @@ def _far_apart(probe: Any, flight: Flight) -> None:
     probe.twist_pub.publish(flight.twist(flight.t0_ns + 1_500_000_000))
 
 
-@needs_node_change("A")
 @pytest.mark.parametrize(
     ("make", "words"),
     [

@@ -20,7 +20,7 @@ from typing import Any
 
 import pytest
 from rclpy.parameter import Parameter
-from robust_helpers import NS, forecast_good_state, needs_node_change, wait_log_count
+from robust_helpers import NS, forecast_good_state, wait_log_count
 
 pytestmark = pytest.mark.ros
 
@@ -112,7 +112,6 @@ def test_invalid_parameters_at_start_up_are_refused_with_the_reason(
     assert "Traceback" not in result.output, result.output
 
 
-@needs_node_change("E")
 def test_an_integer_for_a_double_in_the_yaml_is_that_double(
     predictor_install: Any, tmp_path: Path
 ) -> None:

@@ -5,9 +5,6 @@ reason, the diagnostics say so, nothing crashes, the next good input is forecast
 
 Each test feeds its own 0.1 s segment, 2 s after the previous one. The first test sees the node
 before any state has arrived; the last checks the whole audit trail.
-
-Tests marked ``needs_node_change`` need the change of docs/robustness.md in predictor_node.py
-(another engineer's file at the time of writing).
 """
 
 from __future__ import annotations
@@ -23,7 +20,6 @@ from robust_helpers import (
     Flight,
     assert_latched,
     forecast_good_state,
-    needs_node_change,
     records_since,
     seconds,
     stamp_msg,
@@ -45,8 +41,9 @@ _segments = iter(range(1, 10_000))
 #: ensemble), so some are coalesced.
 STORM_COUNT = 150
 STORM_PERIOD_S = 0.01
-#: With 1 ms steps a forecast integrates about 57,000 steps (still well under a second).
-SLOW_FORECASTS = {"model.max_step_s": 0.001}
+#: With 1 ms steps the nominal forecast integrates about 57,000 steps (well under a second); a
+#: one-member ensemble, so that 256 members of as many steps do not make it a minute.
+SLOW_FORECASTS = {"model.max_step_s": 0.001, "ensemble.size": 1}
 
 ORBITAL_STEEP = {"speed_m_s": 7900.0, "gamma_deg": 45.0, "start_m": (0.0, 0.0, 200e3)}
 ORBITAL_LEVEL = {"speed_m_s": 7800.0, "gamma_deg": 0.0, "start_m": (0.0, 0.0, 200e3)}
@@ -72,6 +69,8 @@ def test_a_termination_before_any_state_is_recorded_as_no_state(probe: Any, pred
     assert record["status"] == "no_state"
     assert record["reason"] == "no vehicle state received yet (no pose and no twist)"
     assert record["state"] is None and record["nominal_impact"] is None
+    # the configuration is said whatever the outcome: the members a forecast would use
+    assert record["ensemble_size"] == probe.get_parameter("ensemble.size") > 1
     before = {r["seq"] for r in probe.records()}
     probe.termination_pub.publish(Empty())
     topic = probe.wait_record(lambda r: r["seq"] not in before and r["source"] == "topic")
@@ -139,11 +138,6 @@ def check_storm(records: list[dict[str, Any]], stamps: list[int]) -> int:
     return statuses.count("ok")
 
 
-@pytest.mark.xfail(
-    reason="under CI load one trigger of a 100/s burst can be lost on the wire (a keep-last-10 "
-    "reliable writer overwrites an unacknowledged sample) before the node sees it; open",
-    strict=False,
-)
 def test_a_storm_of_terminations_is_answered_each_by_a_forecast_or_coalesced(
     probe: Any, predictor: Any
 ) -> None:
@@ -158,7 +152,6 @@ def test_a_storm_of_terminations_is_answered_each_by_a_forecast_or_coalesced(
     forecast_good_state(probe, next_segment())
 
 
-@needs_node_change("D (C as well)")
 def test_a_storm_while_forecasts_are_slow_loses_no_termination(probe: Any, predictor: Any) -> None:
     """With 1 ms integration steps the fall path had 57,000 poses: building it held the
     executor up long enough for the keep-last-10 termination reader to overwrite terminations
@@ -269,7 +262,6 @@ def test_a_physics_failure_inside_the_integrator_is_an_error_with_the_reason(
     forecast_good_state(probe, next_segment())
 
 
-@needs_node_change("F")
 def test_a_stamped_termination_ahead_of_the_samples_is_still_interpolated(probe: Any) -> None:
     """In a replay the termination and the sample after its instant come on different topics,
     in either order. Answered at once, the termination was propagated from the sample before
@@ -307,10 +299,9 @@ def test_a_stamped_termination_ahead_of_the_samples_is_still_interpolated(probe:
     assert record["state"]["twist_stamps_s"] == [seconds(third)], record["state"]
 
 
-# -- needs node change B ------------------------------------------------------------------------
+# -- validity warnings, no impact ---------------------------------------------------------------
 
 
-@needs_node_change("B")
 def test_validity_warnings_are_published_with_the_forecast(probe: Any, predictor: Any) -> None:
     record = terminate_in_segment(probe, Flight(next_segment(), **ORBITAL_LEVEL))
     assert "warnings" in record, "node change B: no warnings in the record"
@@ -329,7 +320,6 @@ def test_validity_warnings_are_published_with_the_forecast(probe: Any, predictor
     assert good["warnings"] == []
 
 
-@needs_node_change("B")
 def test_no_impact_is_warned_in_the_diagnostics(probe: Any) -> None:
     record = terminate_in_segment(probe, Flight(next_segment(), **ORBITAL_STEEP))
     assert record["status"] == "no_impact"
@@ -343,7 +333,6 @@ def test_no_impact_is_warned_in_the_diagnostics(probe: Any) -> None:
     forecast_good_state(probe, next_segment())
 
 
-@needs_node_change("B")
 def test_the_last_good_forecast_stays_latched_through_failed_forecasts(probe: Any) -> None:
     good = forecast_good_state(probe, next_segment(), heading_deg=-120.0)
     for bad in (BELOW_GROUND, ORBITAL_STEEP):

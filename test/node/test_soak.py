@@ -1,7 +1,8 @@
 """Soak, reduced for CI: bench/soak.py's replay against the running predictor (docs/robustness.md).
 
 100 Hz state of a circling vehicle at 20x real time, a stamped termination every 10 s of state
-time: the node keeps running, every termination has its record (``seq`` without gaps), and its
+time, the node on ``use_sim_time`` with ``/clock`` following the state (so that the rolling
+footprint refreshes as it would live): the node keeps running, every termination has its record (``seq`` without gaps), and its
 resident memory (VmRSS) grows by less than 20 MB after a 20 s warm-up. By default 60 s of state
 after the warm-up (about 4 s of wall time); ``TUMBLE_SOAK_STATE_S`` sets another length,
 ``TUMBLE_SOAK_SPEEDUP`` another rate.
@@ -20,6 +21,7 @@ from typing import Any
 import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+PREDICTOR_ARGS = ["-p", "use_sim_time:=true"]  # appended by conftest's predictor fixture
 
 STATE_S = float(os.environ.get("TUMBLE_SOAK_STATE_S", "60"))
 SPEEDUP = float(os.environ.get("TUMBLE_SOAK_SPEEDUP", "20"))
@@ -51,6 +53,25 @@ def test_the_node_survives_a_long_accelerated_replay(predictor: Any, probe: Any)
         rss_kb=lambda: soak.rss_kb(pid),
         running=lambda: predictor.process.poll() is None,
     )
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    clock = probe.node.create_publisher(
+        Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    io.publish_clock = clock.publish
+    refreshes: list[str] = []
+    footprint = probe.node.create_subscription(
+        String,
+        "debris/footprint_geojson",
+        lambda msg: refreshes.append(msg.data),
+        QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        ),
+    )
     lines: list[Any] = []
     summary = soak.run_soak(settings, io, report=lines.append)
     report = "\n".join([*map(str, lines), str(summary)])
@@ -67,3 +88,8 @@ def test_the_node_survives_a_long_accelerated_replay(predictor: Any, probe: Any)
     assert set(summary.statuses) <= {"ok", "coalesced", "stale_state"}, report
     assert summary.statuses["ok"] >= summary.terminations // 2, report
     assert summary.growth_mb < MAX_GROWTH_MB, report
+    # the rolling footprint refreshed meanwhile (2 Hz of wall time): at the node's sim clock
+    # the state was fresh
+    assert len(refreshes) >= 3 and '"FeatureCollection"' in refreshes[-1], len(refreshes)
+    probe.node.destroy_subscription(footprint)
+    probe.node.destroy_publisher(clock)

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass, replace
@@ -79,6 +79,7 @@ from tumble_ros.forecast.termination import (
     termination_record,
     with_ensemble,
 )
+from tumble_ros.forecast.validity import forecast_warnings
 from tumble_ros.node import conversions
 from tumble_ros.node.footprint_worker import (
     FootprintConfig,
@@ -114,6 +115,10 @@ SERVICE_TIMEOUT_S = 30.0
 _WORKER_POLL_S = 0.2
 #: Throttle of the log lines about rejected input and failing refreshes, s.
 _REJECT_LOG_PERIOD_S = 2.0
+#: How long a stamped termination just beyond the newest state waits for the pose and twist at
+#: or after its instant, s: they come on other topics, in either order, and the answer must not
+#: depend on which came first (INTERFACE: deterministic in bag replay).
+STAMPED_GRACE_S = 0.2
 #: Members of the warm-up ensemble: enough to load the batch kernel and run every stage.
 _WARM_UP_MEMBERS = 16
 #: Threads of the workers' parallel kernels (the ensembles): one processor fewer than numba's
@@ -163,9 +168,14 @@ class Health:
         self.inputs_rejected = 0
         self.rejected_since_report = 0
         self.last_rejection = ""
+        self.inputs_noted = 0
+        self.noted_since_report = 0
+        self.last_note = ""
         self.last_error = ""
         self.last_seq: int | None = None
         self.last_status: RecordStatus | None = None
+        self.last_reason: str | None = None
+        self.last_warnings: tuple[str, ...] = ()
         self.last_solve_time_s: float | None = None
 
     def input_rejected(self, reason: str) -> None:
@@ -174,13 +184,27 @@ class Health:
             self.rejected_since_report += 1
             self.last_rejection = reason
 
-    def termination_done(self, seq: int, status: RecordStatus, reason: str | None) -> None:
+    def input_noted(self, note: str) -> bool:
+        """A sample taken, corrected or held back, but worth saying (StateHistory's note).
+
+        Returns whether it is the first since the last diagnostics report (worth one now).
+        """
+        with self.lock:
+            self.inputs_noted += 1
+            self.noted_since_report += 1
+            self.last_note = note
+            return self.noted_since_report == 1
+
+    def termination_done(
+        self, seq: int, status: RecordStatus, reason: str | None, warnings: Sequence[str] = ()
+    ) -> None:
         with self.lock:
             if status == "coalesced":
                 # Answered by a newer termination's forecast, which is the "last" one.
                 self.coalesced += 1
                 return
             self.last_seq, self.last_status = seq, status
+            self.last_reason, self.last_warnings = reason, tuple(warnings)
             if status in ("ok", "no_impact"):
                 self.forecasts += 1
             elif status in ("stale_state", "no_state"):
@@ -218,6 +242,7 @@ class PredictorNode(Node):
         self._warmed_config: PredictorConfig | None = None
         self._history = StateHistory(max_age_s=self._config.max_age_s)
         self._history_lock = threading.Lock()
+        self._state_arrived = threading.Condition(self._history_lock)
         self._forecaster = TerminationForecaster()
         self._health = Health()
         self._diagnostics_lock = threading.Lock()
@@ -375,6 +400,14 @@ class PredictorNode(Node):
         )
         self._publish_diagnostics(only_on_change=True)
 
+    def _note_input(self, note: str) -> None:
+        first = self._health.input_noted(note)
+        self.get_logger().warning(
+            f"vehicle state: {note}", throttle_duration_sec=_REJECT_LOG_PERIOD_S
+        )
+        if first:  # a replay ahead of the clock notes every sample: report once, then at 1 Hz
+            self._publish_diagnostics(only_on_change=True)
+
     def _on_pose(self, msg: PoseStamped) -> None:
         world = self._config.world_frame
         if msg.header.frame_id != world:
@@ -387,13 +420,13 @@ class PredictorNode(Node):
         except StateError as exc:
             self._reject_input(f"vehicle/pose: {exc}")
             return
+        with self._state_arrived:
+            note = self._history.add_pose(sample, self._now_s())
+            self._state_arrived.notify_all()
         if float(quaternion_norm_error(sample.orientation_xyzw)) > QUATERNION_NORM_TOLERANCE:
-            self.get_logger().warning(
-                "vehicle/pose orientation is not a unit quaternion: normalised",
-                throttle_duration_sec=_REJECT_LOG_PERIOD_S,
-            )
-        with self._history_lock:
-            self._history.add_pose(sample)
+            self._note_input("vehicle/pose orientation is not a unit quaternion: normalised")
+        if note is not None:
+            self._note_input(f"vehicle/pose: {note}")
 
     def _on_twist(self, msg: TwistStamped) -> None:
         config = self._config
@@ -413,8 +446,11 @@ class PredictorNode(Node):
         except StateError as exc:
             self._reject_input(f"vehicle/twist: {exc}")
             return
-        with self._history_lock:
-            self._history.add_twist(sample)
+        with self._state_arrived:
+            note = self._history.add_twist(sample, self._now_s())
+            self._state_arrived.notify_all()
+        if note is not None:
+            self._note_input(f"vehicle/twist: {note}")
 
     # -- terminations ------------------------------------------------------------------
     def _submit(
@@ -489,8 +525,25 @@ class PredictorNode(Node):
                 self._health.last_error = f"{type(exc).__name__}: {exc}"
             return None
 
+    def _await_state_after(self, stamp_s: float, max_age_s: float) -> None:
+        """Wait (up to STAMPED_GRACE_S) for a pose and a twist at or after ``stamp_s`` when the
+        newest state is within ``max_age_s`` before it: the state at the instant is then the
+        same whatever order pose, twist and termination arrived in."""
+        deadline = time.monotonic() + STAMPED_GRACE_S
+        with self._state_arrived:
+            while not self._stopping.is_set():
+                latest = self._history.latest_stamp_s
+                if latest is None or self._history.reaches(stamp_s) or stamp_s - latest > max_age_s:
+                    return
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    return
+                self._state_arrived.wait(remaining)
+
     def _process(self, request: TerminationRequest) -> Outcome:
         config = self._config
+        if request.source == "stamped":
+            self._await_state_after(request.stamp_s, config.max_age_s)
         try:
             with self._history_lock:
                 lookup = self._history.lookup(request.stamp_s)
@@ -509,9 +562,19 @@ class PredictorNode(Node):
             latency = time.monotonic() - request.received_s
             result = self._add_ensemble(result, config)
         status, reason = record_status(result.forecast)
+        warnings = [
+            w.message for w in forecast_warnings(result, config.model.settings.origin_altitude_m)
+        ]
         summary = describe(result, request.seq)
-        self._publish_forecast(result, stamps, frame, summary)
-        return self._finish(request, status, reason, config, lookup, result, summary, latency)
+        if warnings:
+            summary += "; WARNING: " + "; ".join(warnings)
+        if status == "ok":
+            # A forecast without an impact (or a failed one) leaves the last good one latched:
+            # its record says what happened.
+            self._publish_forecast(result, stamps, frame, summary)
+        return self._finish(
+            request, status, reason, config, lookup, result, summary, latency, warnings
+        )
 
     def _add_ensemble(
         self, result: TerminationForecast, config: PredictorConfig
@@ -560,6 +623,7 @@ class PredictorNode(Node):
         result: TerminationForecast | None = None,
         summary: str | None = None,
         latency_s: float | None = None,
+        warnings: Sequence[str] = (),
     ) -> Outcome:
         """Publish the record of a termination, count it, log it, answer a waiting call."""
         record = termination_record(
@@ -573,16 +637,17 @@ class PredictorNode(Node):
             lookup=lookup,
             result=result,
             latency_s=latency_s,
+            warnings=warnings,
         )
         self._record_pub.publish(conversions.record_msg(record))
-        self._health.termination_done(request.seq, status, reason)
+        self._health.termination_done(request.seq, status, reason, warnings)
         if result is not None:
             with self._health.lock:
                 self._health.last_solve_time_s = result.forecast.solve_time_s
         if summary is None:
             summary = f"seq {request.seq}: no forecast ({status}): {reason}"
         log = self.get_logger()
-        if status == "ok":
+        if status == "ok" and not warnings:
             log.info(f"termination ({request.source}) {summary}")
         elif status == "error":
             log.error(f"termination ({request.source}) {summary}")
@@ -653,6 +718,7 @@ class PredictorNode(Node):
         health = self._health
         with health.lock:
             rejected_recently = health.rejected_since_report
+            noted_recently = health.noted_since_report
             values: dict[str, object] = {
                 "state_age_s": None if latest is None else f"{now_s - latest:.3f}",
                 "state_rate_hz": None if rate is None else f"{rate:.2f}",
@@ -662,6 +728,8 @@ class PredictorNode(Node):
                 "twists_received": twists,
                 "inputs_rejected": health.inputs_rejected,
                 "last_rejection": health.last_rejection,
+                "inputs_noted": health.inputs_noted,
+                "last_note": health.last_note,
                 "terminations": self._pending.terminations,
                 "forecasts": health.forecasts,
                 "coalesced": health.coalesced,
@@ -673,11 +741,13 @@ class PredictorNode(Node):
                 if health.last_solve_time_s is None
                 else f"{health.last_solve_time_s * 1e3:.3f}",
                 "last_error": health.last_error,
+                "last_warnings": "; ".join(health.last_warnings),
                 "ensemble_size": config.values.get("ensemble.size"),
                 "model": config.model.settings.kind,
                 "parameters_hash": config.parameters_hash,
             }
             last_status, last_error = health.last_status, health.last_error
+            last_reason, last_warnings = health.last_reason, health.last_warnings
         footprint = self._footprint.status() if self._footprint is not None else None
         if footprint is not None:
             values.update(_footprint_values(footprint))
@@ -686,12 +756,17 @@ class PredictorNode(Node):
         if last_status == "error":
             level = "ERROR"
             problems.append(f"last forecast failed: {last_error}")
+        if last_status == "no_impact":
+            problems.append(f"last forecast: {last_reason}")
+        problems.extend(f"last forecast: {warning}" for warning in last_warnings)
         if latest is None:
             problems.append("no vehicle state")
         elif now_s - latest > config.max_age_s:
             problems.append(f"vehicle state is stale ({now_s - latest:.1f} s old)")
         if rejected_recently:
             problems.append("vehicle state messages rejected (see inputs_rejected)")
+        if noted_recently:
+            problems.append("vehicle state messages corrected or held back (see last_note)")
         if footprint is not None and footprint.failing:
             problems.append(f"footprint refresh failing: {footprint.last_error}")
         if problems and level == "OK":
@@ -711,6 +786,7 @@ class PredictorNode(Node):
             self._last_diagnostic = (level, message)
             with self._health.lock:
                 self._health.rejected_since_report = 0
+                self._health.noted_since_report = 0
             self._diagnostics_pub.publish(
                 conversions.diagnostics_msg(
                     self.get_clock().now().to_msg(), DIAGNOSTIC_NAME, level, message, values
