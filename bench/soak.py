@@ -6,7 +6,9 @@ Starts the predictor as ``ros2 run tumble_ros predictor`` would (the executable 
 100 Hz pose and twist of a vehicle circling at 8 km (continuous for ever, ordinary forecasts),
 ``--speedup`` times faster than real time, stamped in state time from a fixed epoch, and a
 ``flight_termination/stamped`` every ``--termination-every`` seconds of state time, between two
-samples. After ``--warmup`` seconds of state it takes the node's resident memory (VmRSS of
+samples. The node runs with ``use_sim_time`` and ``/clock`` follows the state time (unless
+``--no-sim-time``), so that its clock-driven parts run too: the rolling footprint and IIP, at
+``footprint.rate_hz`` of wall time, from the state at the current instant. After ``--warmup`` seconds of state it takes the node's resident memory (VmRSS of
 /proc/<pid>/status) as the baseline, then prints one line per simulated minute: memory and its
 growth, terminations published and answered, the time from publishing a termination to its
 ``debris/forecast`` record (p50 and max, at the loop's 5 ms resolution) and the largest
@@ -106,6 +108,7 @@ class SoakIO:
     records: Callable[[], list[dict[str, Any]]]
     rss_kb: Callable[[], int]
     running: Callable[[], bool] = lambda: True
+    publish_clock: Callable[[Any], None] | None = None  # /clock for a node on use_sim_time
 
 
 @dataclass
@@ -147,6 +150,7 @@ class SoakSummary:
     rss_end_mb: float = 0.0
     wall_s: float = 0.0
     lines: list[MinuteLine] = field(default_factory=list)
+    reasons: list[str] = field(default_factory=list)  # of the records not forecast
 
     @property
     def growth_mb(self) -> float:
@@ -197,6 +201,7 @@ def run_soak(
 ) -> SoakSummary:
     """Publish ``warmup_s + state_s`` seconds of state at ``speedup`` with the terminations;
     report each simulated minute; wait for the last records."""
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Header
 
     flight = flight or CircleFlight()
@@ -250,7 +255,14 @@ def run_soak(
         if wait > 0:
             time.sleep(min(wait, TICK_S))
             continue
-        # everything due by now, in one go
+        # everything due by now, in one go; the clock first, at the newest sample
+        if io.publish_clock is not None:
+            clock = Clock()
+            due_k = min(
+                total - 1, int((time.monotonic() - started) * settings.speedup * settings.rate_hz)
+            )
+            clock.clock.sec, clock.clock.nanosec = divmod(EPOCH_S * NS + due_k * period_ns, NS)
+            io.publish_clock(clock)
         while k < total and started + k / settings.rate_hz / settings.speedup <= time.monotonic():
             t = k / settings.rate_hz
             stamp_ns = EPOCH_S * NS + k * period_ns
@@ -297,6 +309,7 @@ def run_soak(
     summary.answered = len(arrived)
     ours = [r for r in io.records() if r["termination_stamp_ns"] in published]
     summary.statuses = Counter(r["status"] for r in ours)
+    summary.reasons = [f"seq {r['seq']} {r['status']}: {r['reason']}" for r in ours if r["reason"]]
     seqs = sorted(r["seq"] for r in ours)
     if seqs:
         summary.seq_gaps = sorted(set(range(seqs[0], seqs[-1] + 1)) - set(seqs))
@@ -328,6 +341,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--warmup", type=float, default=defaults.warmup_s, help="state, s")
     parser.add_argument("--max-growth-mb", type=float, default=defaults.max_growth_mb)
+    parser.add_argument(
+        "--no-sim-time",
+        action="store_true",
+        help="no /clock, no use_sim_time: the node's clock-driven parts idle (stale state)",
+    )
     args = parser.parse_args(argv)
     settings = SoakSettings(
         state_s=args.state,
@@ -355,14 +373,16 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Header, String
 
     prefix = Path(get_package_prefix("tumble_ros"))
     executable = prefix / "lib" / "tumble_ros" / "predictor"
     config = prefix / "share" / "tumble_ros" / "config" / "predictor.yaml"
     log = tempfile.NamedTemporaryFile(prefix="soak_predictor_", suffix=".log", delete=False)
+    sim_time = [] if args.no_sim_time else ["-p", "use_sim_time:=true"]
     process = subprocess.Popen(
-        [str(executable), "--ros-args", "--params-file", str(config)],
+        [str(executable), "--ros-args", "--params-file", str(config), *sim_time],
         stdout=log,
         stderr=subprocess.STDOUT,
         env=dict(os.environ),
@@ -397,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
     pose_pub = node.create_publisher(PoseStamped, "vehicle/pose", qos(100))
     twist_pub = node.create_publisher(TwistStamped, "vehicle/twist", qos(100))
     stamped_pub = node.create_publisher(Header, "flight_termination/stamped", qos(10))
+    clock_pub = None if args.no_sim_time else node.create_publisher(Clock, "/clock", qos(1))
     record_sub = node.create_subscription(String, "debris/forecast", on_record, qos(100, True))
     spinner = threading.Thread(target=executor.spin, daemon=True)
     try:
@@ -415,7 +436,9 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"soak: {settings.warmup_s:g} s warm-up + {settings.state_s:g} s of "
             f"{settings.rate_hz:g} Hz state at {settings.speedup:g}x, a termination every "
-            f"{settings.termination_every_s:g} s (predictor pid {process.pid}, log {log.name})"
+            f"{settings.termination_every_s:g} s, "
+            f"{'wall clock' if args.no_sim_time else 'sim time'} "
+            f"(predictor pid {process.pid}, log {log.name})"
         )
         io = SoakIO(
             publish_pose=pose_pub.publish,
@@ -424,9 +447,12 @@ def main(argv: list[str] | None = None) -> int:
             records=all_records,
             rss_kb=lambda: rss_kb(process.pid),
             running=lambda: process.poll() is None,
+            publish_clock=None if clock_pub is None else clock_pub.publish,
         )
         summary = run_soak(settings, io, report=lambda line: print(line, flush=True))
         print(summary)
+        for reason in summary.reasons[:5]:
+            print(f"  {reason}")
         failures = []
         if process.poll() is not None:
             failures.append(f"the predictor exited with {process.returncode}")
