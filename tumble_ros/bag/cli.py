@@ -1,9 +1,9 @@
-"""Command-line plumbing shared by the bag tools (``tumble-flightgen``, ``-replay``, ``-record``).
+"""Command-line plumbing of the bag tools (``tumble-flightgen``, ``-replay``, ``-record``).
 
-Every refusal is one line on stderr, ``PROG: error: ...``, with exit status 2: a bad flag or
-value (:class:`UsageError`, argparse's own errors included) or a bag that cannot be used
-(:class:`~tumble_ros.bag.io.BagError`). Anything else is a bug, reported on one line with exit
-status 1, never as a traceback.
+The tools refuse as every ``tumble-*`` tool does (:mod:`tumble_ros.cli.common`): one line on
+stderr, ``PROG: error: ...``, with exit status 2, for a bad flag or value and here also for a
+bag that cannot be used (:class:`~tumble_ros.bag.io.BagError`). Anything else is a bug, reported
+on one line with exit status 1, never as a traceback.
 
 No ROS imports.
 """
@@ -11,78 +11,39 @@ No ROS imports.
 from __future__ import annotations
 
 import argparse
-import math
-import sys
 from collections.abc import Callable, Sequence
-from typing import NoReturn
 
-from tumble_ros.bag.io import BagError
-
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_USAGE = 2
-
-
-class UsageError(Exception):
-    """A flag, value or file the command cannot use; the message names it."""
+from tumble_ros.bag.io import (
+    DEFAULT_METADATA_VERSION,
+    DEFAULT_STORAGE,
+    STORAGE_PLUGINS,
+    WRITABLE_METADATA_VERSIONS,
+    BagError,
+)
+from tumble_ros.cli import common
 
 
-def one_line(text: object) -> str:
-    """Collapse a (possibly multi-line) message into one line."""
-    return " ".join(str(text).split())
+def add_bag_format_arguments(container: argparse._ActionsContainer) -> None:
+    """Add ``--storage`` and ``--metadata-version``, the format of a bag to write.
 
-
-class ArgumentParser(argparse.ArgumentParser):
-    """argparse, but its errors become :class:`UsageError` (one line, exit 2)."""
-
-    def error(self, message: str) -> NoReturn:
-        message = one_line(message)
-        if message.startswith("argument "):  # "argument --x: ..." -> "--x: ..."
-            message = message[len("argument ") :]
-        raise UsageError(message)
-
-
-def finite_float(
-    minimum: float | None = None,
-    maximum: float | None = None,
-    *,
-    exclusive_minimum: bool = False,
-    unit: str = "",
-) -> Callable[[str], float]:
-    """An argparse type: a finite float in [minimum, maximum] ((minimum, ...] if exclusive)."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            value = math.nan
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"expected a finite number (got {text!r})")
-        low = minimum is not None and (value <= minimum if exclusive_minimum else value < minimum)
-        high = maximum is not None and value > maximum
-        if low or high:
-            bounds = []
-            if minimum is not None:
-                bounds.append(f"{'>' if exclusive_minimum else '>='} {minimum:g}")
-            if maximum is not None:
-                bounds.append(f"<= {maximum:g}")
-            raise argparse.ArgumentTypeError(
-                f"must be {' and '.join(bounds)} {unit}".rstrip() + f" (got {text})"
-            )
-        return value
-
-    return parse
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer (got {text!r})") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1 (got {text})")
-    return value
+    Parameters
+    ----------
+    container : argparse.ArgumentParser or argument group
+        Where the flags are listed in ``--help``.
+    """
+    container.add_argument(
+        "--storage",
+        choices=sorted(STORAGE_PLUGINS),
+        default=DEFAULT_STORAGE,
+        help="storage plugin (default: %(default)s)",
+    )
+    container.add_argument(
+        "--metadata-version",
+        type=int,
+        choices=WRITABLE_METADATA_VERSIONS,
+        default=DEFAULT_METADATA_VERSION,
+        help="rosbag2 metadata version (default: %(default)s, as Jazzy)",
+    )
 
 
 def split_ros_args(args: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -112,19 +73,5 @@ def split_ros_args(args: Sequence[str]) -> tuple[list[str], list[str]]:
 def run_main(
     prog: str, run: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None
 ) -> int:
-    """Call ``run(argv)`` and turn every way out of it into an exit status (module docstring)."""
-    try:
-        return run(argv)
-    except (UsageError, BagError) as exc:
-        print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    except SystemExit as exc:  # --help
-        return exc.code if isinstance(exc.code, int) else EXIT_OK
-    except KeyboardInterrupt:
-        return 130
-    except Exception as exc:  # a bug, not a user error: still one line
-        print(
-            f"{prog}: error: internal error: {type(exc).__name__}: {one_line(exc)}",
-            file=sys.stderr,
-        )
-        return EXIT_FAILED
+    """:func:`tumble_ros.cli.common.run_main`, with a :class:`BagError` a user error (exit 2)."""
+    return common.run_main(prog, run, argv, user_errors=(BagError,))

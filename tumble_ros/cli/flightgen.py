@@ -43,20 +43,11 @@ from typing import Any
 
 from rosbags.typesys.store import Typestore
 
-from tumble_ros.bag.cli import (
-    EXIT_OK,
-    ArgumentParser,
-    UsageError,
-    finite_float,
-    one_line,
-    run_main,
-)
+from tumble_ros.bag.cli import add_bag_format_arguments, run_main
 from tumble_ros.bag.io import (
     DEFAULT_METADATA_VERSION,
     DEFAULT_STORAGE,
     NANOSECONDS_PER_SECOND,
-    STORAGE_PLUGINS,
-    WRITABLE_METADATA_VERSIONS,
     add_topic,
     create_bag,
     new_typestore,
@@ -64,6 +55,7 @@ from tumble_ros.bag.io import (
     write_message,
 )
 from tumble_ros.bag.qos import RELIABLE_KEEP_LAST_10
+from tumble_ros.cli.common import EXIT_OK, ArgumentParser, UsageError, finite_float, one_line
 from tumble_ros.forecast.ascent import AscentError, AscentProfile, AscentTrajectory, simulate_ascent
 from tumble_ros.parameters import (
     ParameterError,
@@ -124,19 +116,7 @@ def build_parser() -> ArgumentParser:
     )
     parser.add_argument("out", metavar="OUT", help="new bag directory to write")
     output = parser.add_argument_group("bag")
-    output.add_argument(
-        "--storage",
-        choices=sorted(STORAGE_PLUGINS),
-        default=DEFAULT_STORAGE,
-        help="storage plugin (default: %(default)s)",
-    )
-    output.add_argument(
-        "--metadata-version",
-        type=int,
-        choices=WRITABLE_METADATA_VERSIONS,
-        default=DEFAULT_METADATA_VERSION,
-        help="rosbag2 metadata version (default: %(default)s, as Jazzy)",
-    )
+    add_bag_format_arguments(output)
     output.add_argument(
         "--rate-hz",
         type=finite_float(0.0, MAX_RATE_HZ, exclusive_minimum=True, unit="Hz"),

@@ -17,39 +17,41 @@ from __future__ import annotations
 
 import argparse
 import csv
-import difflib
 import json
 import math
-import os
 import sys
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
+from tumble_ros.cli.common import (
+    EXIT_OK,
+    ArgumentParser,
+    UsageError,
+    check_output_path,
+    ensemble_size,
+    finite_float,
+    one_line,
+    parameters_from_flags,
+    refusing_plot_errors,
+    refusing_unwritable,
+    run_main,
+)
 from tumble_ros.forecast.ensemble import Dispersions
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import footprint_geojson, to_json
 from tumble_ros.forecast.live_footprint import FootprintSettings, ensemble_footprint
 from tumble_ros.forecast.planar_state import VehicleState, quaternion_from_heading_pitch
-from tumble_ros.parameters import (
-    PARAMETERS,
-    ParameterError,
-    ParameterValue,
-    default_parameters,
-    parse_assignment,
-    read_parameter_file,
-)
+from tumble_ros.parameters import PARAMETERS, ParameterValue
 from tumble_ros.physics.aerodynamics import AeroTable
 from tumble_ros.physics.fall import BASE_CONFIGURATION, FallForecast, FallModel, InitialState
 from tumble_ros.report.summary import format_summary
 
 PROG = "tumble-forecast"
-EXIT_OK = 0
 EXIT_FORECAST_FAILED = 1
-EXIT_USAGE = 2
 
 #: Upper bound of the release speed, m/s: well above orbital speed, so a value beyond
 #: it is a typo (or a unit mix-up), not a fall these models describe.
@@ -57,55 +59,6 @@ MAX_SPEED_M_S = 20000.0
 
 #: Columns of ``--csv``, in order.
 CSV_COLUMNS = ("t_s", "x_m", "z_m", "vx_m_s", "vz_m_s", "alpha_deg", "attitude_deg")
-
-
-class UsageError(Exception):
-    """A flag, value, parameter or file the command cannot use; the message names it."""
-
-
-def _one_line(text: str) -> str:
-    """Collapse a (possibly multi-line) message into one line."""
-    return " ".join(str(text).split())
-
-
-class _ArgumentParser(argparse.ArgumentParser):
-    """argparse, but its errors become :class:`UsageError` (one line, exit 2, in main)."""
-
-    def error(self, message: str) -> NoReturn:
-        message = _one_line(message)
-        if message.startswith("argument "):  # "argument --x: ..." -> "--x: ..."
-            message = message[len("argument ") :]
-        raise UsageError(message)
-
-
-def _number(
-    minimum: float | None = None,
-    maximum: float | None = None,
-    *,
-    unit: str = "",
-    below_maximum: bool = False,
-) -> Callable[[str], float]:
-    """An argparse type: a finite float within [minimum, maximum] (or [minimum, maximum))."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            value = math.nan
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"expected a finite number (got {text!r})")
-        too_low = minimum is not None and value < minimum
-        too_high = maximum is not None and (value >= maximum if below_maximum else value > maximum)
-        if too_low or too_high:
-            upper = f"< {maximum:g}" if below_maximum else f"<= {maximum:g}"
-            bounds = [f">= {minimum:g}"] if minimum is not None else []
-            bounds += [upper] if maximum is not None else []
-            raise argparse.ArgumentTypeError(
-                f"must be {' and '.join(bounds)} {unit}".rstrip() + f" (got {text})"
-            )
-        return value
-
-    return parse
 
 
 def _degrees(radians: float) -> float:
@@ -116,7 +69,7 @@ def _degrees(radians: float) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``tumble-forecast``."""
     base = BASE_CONFIGURATION
-    parser = _ArgumentParser(
+    parser = ArgumentParser(
         prog=PROG,
         description=(
             "Forecast where a tumbling body released at the given planar state lands "
@@ -166,42 +119,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     initial.add_argument(
         "--alpha0-deg",
-        type=_number(),
+        type=finite_float(),
         default=_degrees(base.alpha0_rad),
         metavar="DEG",
         help="angle of attack, velocity to body axis (default: %(default)g)",
     )
     initial.add_argument(
         "--alphadot0-deg-s",
-        type=_number(),
+        type=finite_float(),
         default=_degrees(base.alphadot0_rad_s),
         metavar="DEG_S",
         help="d(alpha)/dt at release (default: %(default)g)",
     )
     initial.add_argument(
         "--speed-m-s",
-        type=_number(0.0, MAX_SPEED_M_S, unit="m/s", below_maximum=True),
+        type=finite_float(0.0, MAX_SPEED_M_S, exclusive_maximum=True, unit="m/s"),
         default=base.speed_m_s,
         metavar="M_S",
         help="speed U0 (default: %(default)g)",
     )
     initial.add_argument(
         "--gamma0-deg",
-        type=_number(-90.0, 90.0, unit="deg"),
+        type=finite_float(-90.0, 90.0, unit="deg"),
         default=_degrees(base.gamma0_rad),
         metavar="DEG",
         help="flight-path angle, positive up, in [-90, 90] (default: %(default)g)",
     )
     initial.add_argument(
         "--x0-m",
-        type=_number(),
+        type=finite_float(),
         default=base.x0_m,
         metavar="M",
         help="downrange X0 (default: %(default)g)",
     )
     initial.add_argument(
         "--z0-m",
-        type=_number(),
+        type=finite_float(),
         default=base.z0_m,
         metavar="M",
         help="height Z0 in world z, at or above ground_altitude_m (default: %(default)g)",
@@ -229,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     debris.add_argument(
         "--ensemble",
-        type=_count,
+        type=ensemble_size,
         metavar="N",
         help="also forecast N dispersed members (ensemble.* parameters; member 1 is the "
         "nominal) and their footprint (footprint.* parameters)",
@@ -243,49 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _count(text: str) -> int:
-    """An ensemble size: a whole number in the range of ensemble.size."""
-    spec = PARAMETERS["ensemble.size"]
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number (got {text!r})") from None
-    lo = int(spec.minimum or 1)
-    hi = int(spec.maximum or 100000)
-    if not lo <= value <= hi:
-        raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}] (got {value})")
-    return value
-
-
-def _unknown_parameter_hint(message: str) -> str:
-    """Append the closest known name to an ``unknown parameter 'x'`` message."""
-    name = message.partition("'")[2].rpartition("'")[0]
-    close = difflib.get_close_matches(name, list(PARAMETERS), n=1)
-    return message + (f" (did you mean {close[0]!r}?)" if close else "")
-
-
 def resolve_parameters(args: argparse.Namespace) -> dict[str, ParameterValue]:
     """Defaults, then ``--params``, then ``--set`` in order, then ``--model/--root/--wake``."""
-    params = default_parameters()
-    if args.params is not None:
-        try:
-            params.update(read_parameter_file(args.params))
-        except ParameterError as exc:
-            raise UsageError(f"--params: {exc}") from None
-        except UnicodeDecodeError:
-            raise UsageError(f"--params: {args.params} is not UTF-8 text") from None
-        except (AttributeError, TypeError) as exc:
-            # a section of the wrong shape (a list where a mapping belongs, ...)
-            raise UsageError(f"--params: {args.params} is malformed ({exc})") from None
-    for assignment in args.assignments:
-        try:
-            name, value = parse_assignment(assignment)
-        except ParameterError as exc:
-            message = str(exc)
-            if message.startswith("unknown parameter"):
-                message = "--set: " + _unknown_parameter_hint(message)
-            raise UsageError(message) from None
-        params[name] = value
+    params = parameters_from_flags(args.params, args.assignments)
     for flag, name in (("model", "model.kind"), ("root", "model.root"), ("wake", "model.wake")):
         value = getattr(args, flag)
         if value is not None:
@@ -324,20 +237,7 @@ def build_model(params: dict[str, ParameterValue]) -> tuple[FallModel, list[str]
             model = FallModel.from_parameters(params)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    return model, [_one_line(str(w.message)) for w in caught]
-
-
-def _check_output_path(flag: str, path: str | None) -> None:
-    """Refuse an output whose directory does not exist, before spending a forecast on it."""
-    if path is None:
-        return
-    if not path.strip():
-        raise UsageError(f"{flag}: expected a file name (got {path!r})")
-    target = Path(path)
-    if target.is_dir():
-        raise UsageError(f"{flag}: {path} is a directory")
-    if not target.parent.is_dir():
-        raise UsageError(f"{flag}: directory {str(target.parent)!r} does not exist")
+    return model, [one_line(w.message) for w in caught]
 
 
 def _csv_number(value: float) -> str:
@@ -382,21 +282,13 @@ def json_safe(value: Any) -> Any:
 
 def _write_outputs(args: argparse.Namespace, forecast: FallForecast) -> None:
     if args.csv is not None:
-        try:
+        with refusing_unwritable("--csv", args.csv):
             write_trajectory_csv(forecast, args.csv)
-        except OSError as exc:
-            raise UsageError(f"--csv: cannot write {args.csv}: {exc.strerror or exc}") from None
     if args.plot is not None:
-        try:
+        with refusing_plot_errors(args.plot):
             from tumble_ros.report.plots import plot_fall
 
             plot_fall([(f"alpha0 {args.alpha0_deg:g} deg", forecast)], args.plot)
-        except ModuleNotFoundError as exc:
-            raise UsageError(f"--plot: needs {exc.name} (pip install matplotlib)") from None
-        except OSError as exc:
-            raise UsageError(f"--plot: cannot write {args.plot}: {exc.strerror or exc}") from None
-        except ValueError as exc:  # unknown format (suffix)
-            raise UsageError(f"--plot: {_one_line(str(exc))}") from None
 
 
 def _warn(message: str) -> None:
@@ -416,8 +308,8 @@ def run(argv: Sequence[str] | None) -> int:
             f"--z0-m: initial height {state.z0_m:g} m is below the ground "
             f"(ground_altitude_m = {ground:g} m)"
         )
-    _check_output_path("--csv", args.csv)
-    _check_output_path("--plot", args.plot)
+    check_output_path("--csv", args.csv)
+    check_output_path("--plot", args.plot)
     model, notes = build_model(params)
     for note in notes:
         _warn(note)
@@ -426,7 +318,7 @@ def run(argv: Sequence[str] | None) -> int:
 
     if args.geojson is not None and args.ensemble is None:
         raise UsageError("--geojson: needs --ensemble N")
-    _check_output_path("--geojson", args.geojson)
+    check_output_path("--geojson", args.geojson)
 
     forecast = model.forecast(state, record=True)  # the record also gives the period
     debris = None
@@ -511,7 +403,7 @@ def _forecast_debris(
         if trajectory is not None:
             fine = trajectory.resampled(0.5)
             path_enu = np.column_stack([fine.x_m, np.zeros_like(fine.x_m), fine.z_m])
-        try:
+        with refusing_plot_errors(args.plot):
             from tumble_ros.report.map_plots import plot_ensemble_map
 
             plot_ensemble_map(
@@ -522,12 +414,6 @@ def _forecast_debris(
                 args.plot,
                 title=f"{impacts.size} members, containment {settings.containment:g}",
             )
-        except ModuleNotFoundError as exc:
-            raise UsageError(f"--plot: needs {exc.name} (pip install matplotlib)") from None
-        except OSError as exc:
-            raise UsageError(f"--plot: cannot write {args.plot}: {exc.strerror or exc}") from None
-        except ValueError as exc:
-            raise UsageError(f"--plot: {_one_line(str(exc))}") from None
     if args.csv is not None:
         _write_outputs(argparse.Namespace(csv=args.csv, plot=None, alpha0_deg=0.0), forecast)
     return {
@@ -557,26 +443,7 @@ def _describe_debris(debris: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Console script entry point; returns the exit status (see the module docstring)."""
-    try:
-        return run(argv)
-    except UsageError as exc:
-        print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
-        return EXIT_USAGE
-    except SystemExit as exc:  # --help, or argparse leaving on its own
-        return exc.code if isinstance(exc.code, int) else EXIT_OK
-    except KeyboardInterrupt:
-        return 130
-    except BrokenPipeError:
-        # stdout was closed early (piped into head, say): nothing left to report, and
-        # the interpreter must not complain when it flushes stdout at exit
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
-    except Exception as exc:  # a bug, not a user error: still one line, never a traceback
-        print(
-            f"{PROG}: error: internal error: {type(exc).__name__}: {_one_line(str(exc))}",
-            file=sys.stderr,
-        )
-        return EXIT_FORECAST_FAILED
+    return run_main(PROG, run, argv, broken_pipe_ok=True)
 
 
 if __name__ == "__main__":

@@ -24,31 +24,18 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from types import FrameType
 from typing import Any
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer
 
-from tumble_ros.bag.cli import (
-    EXIT_OK,
-    ArgumentParser,
-    finite_float,
-    one_line,
-    positive_int,
-    run_main,
-    split_ros_args,
-)
+from tumble_ros.bag.cli import add_bag_format_arguments, run_main, split_ros_args
 from tumble_ros.bag.io import (
-    DEFAULT_METADATA_VERSION,
-    DEFAULT_STORAGE,
-    STORAGE_PLUGINS,
-    WRITABLE_METADATA_VERSIONS,
     BagError,
     add_topic,
     create_bag,
@@ -56,7 +43,8 @@ from tumble_ros.bag.io import (
     normalize_topic,
 )
 from tumble_ros.bag.qos import qos_from_policy_values, record_qos
-from tumble_ros.cli.replay import message_class
+from tumble_ros.cli.common import EXIT_OK, ArgumentParser, finite_float, one_line, positive_int
+from tumble_ros.cli.replay import install_stop_handlers, message_class, rclpy_qos
 
 PROG = "tumble-record"
 NODE_NAME = "tumble_record"
@@ -141,17 +129,7 @@ class Recorder(Node):
             connection = add_topic(self._writer, topic, msgtype, self._typestore, offered)
         except BagError as exc:
             return one_line(exc)
-        choice = record_qos(offered)
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=choice.depth,
-            reliability=ReliabilityPolicy.RELIABLE
-            if choice.reliable
-            else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL
-            if choice.transient_local
-            else DurabilityPolicy.VOLATILE,
-        )
+        qos = rclpy_qos(record_qos(offered))
         self.received[topic] = 0
 
         def on_message(data: bytes) -> None:
@@ -175,19 +153,7 @@ def build_parser() -> ArgumentParser:
     )
     parser.add_argument("out", metavar="OUT", help="new bag directory to write")
     parser.add_argument("topics", nargs="+", metavar="TOPIC", help="topics to record")
-    parser.add_argument(
-        "--storage",
-        choices=sorted(STORAGE_PLUGINS),
-        default=DEFAULT_STORAGE,
-        help="storage plugin (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--metadata-version",
-        type=int,
-        choices=WRITABLE_METADATA_VERSIONS,
-        default=DEFAULT_METADATA_VERSION,
-        help="rosbag2 metadata version (default: %(default)s, as Jazzy)",
-    )
+    add_bag_format_arguments(parser)
     parser.add_argument(
         "--duration",
         type=finite_float(0.0, exclusive_minimum=True, unit="s"),
@@ -214,12 +180,8 @@ def run(argv: Sequence[str] | None) -> int:
 
     writer = create_bag(args.out, storage=args.storage, metadata_version=args.metadata_version)
     stop = threading.Event()
-
-    def handle(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
     # Our handlers, not rclpy's: a signal must end the loop below so the bag gets closed.
-    previous = {s: signal.signal(s, handle) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = install_stop_handlers(stop)
     recorder: Recorder | None = None
     try:
         rclpy.init(args=[PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)

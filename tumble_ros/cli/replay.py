@@ -55,14 +55,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from tumble_ros.bag.cli import (
-    EXIT_OK,
-    ArgumentParser,
-    UsageError,
-    finite_float,
-    run_main,
-    split_ros_args,
-)
+from tumble_ros.bag.cli import run_main, split_ros_args
 from tumble_ros.bag.io import (
     Bag,
     BagError,
@@ -72,6 +65,7 @@ from tumble_ros.bag.io import (
     shift_header_stamp,
 )
 from tumble_ros.bag.qos import EndpointQos, replay_qos
+from tumble_ros.cli.common import EXIT_OK, ArgumentParser, UsageError, finite_float
 
 PROG = "tumble-replay"
 NODE_NAME = "tumble_replay"
@@ -123,6 +117,20 @@ def message_class(msgtype: str) -> type:
     if not isinstance(cls, type):
         raise LookupError(f"{module_name}.{name} is not a message class")
     return cls
+
+
+def rclpy_qos(endpoint: EndpointQos) -> QoSProfile:
+    """The rclpy profile of an endpoint's QoS: keep last ``depth``, reliability, durability."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=endpoint.depth,
+        reliability=ReliabilityPolicy.RELIABLE
+        if endpoint.reliable
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if endpoint.transient_local
+        else DurabilityPolicy.VOLATILE,
+    )
 
 
 def parse_remaps(remaps: Sequence[str]) -> dict[str, str]:
@@ -242,18 +250,8 @@ class ReplayNode(Node):
         super().__init__(NODE_NAME)
         self.bag_publishers: dict[str, Any] = {}
         for topic in plan:
-            qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST,
-                depth=topic.qos.depth,
-                reliability=ReliabilityPolicy.RELIABLE
-                if topic.qos.reliable
-                else ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL
-                if topic.qos.transient_local
-                else DurabilityPolicy.VOLATILE,
-            )
             self.bag_publishers[topic.name] = self.create_publisher(
-                topic.msg_class, topic.published_as, qos
+                topic.msg_class, topic.published_as, rclpy_qos(topic.qos)
             )
         self._clock_publisher: Any = None
         self._clock_msg: Any = None
@@ -360,7 +358,7 @@ def play_once(
     return published
 
 
-def _install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
+def install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
     """SIGINT and SIGTERM set ``stop``; returns the previous handlers."""
 
     def handle(signum: int, frame: FrameType | None) -> None:
@@ -381,7 +379,7 @@ def run(argv: Sequence[str] | None) -> int:
         plan = plan_topics(bag, args.topics, remaps, keep_stamps=args.clock)
         stop = threading.Event()
         # Our handlers, not rclpy's: a signal must end the playback loop, not the process.
-        previous_handlers = _install_stop_handlers(stop)
+        previous_handlers = install_stop_handlers(stop)
         node: ReplayNode | None = None
         published = loops = 0
         try:

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import difflib
 import math
 import sys
 import warnings
@@ -36,26 +35,22 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from tumble_ros.bag.cli import (
+from tumble_ros.bag.cli import run_main
+from tumble_ros.cli.common import (
+    EXIT_INTERRUPTED,
     EXIT_OK,
     ArgumentParser,
     UsageError,
+    ensemble_size,
     finite_float,
     one_line,
+    parameters_from_flags,
     positive_int,
-    run_main,
+    whole_number,
 )
-from tumble_ros.parameters import (
-    PARAMETERS,
-    ParameterError,
-    ParameterValue,
-    default_parameters,
-    parse_assignment,
-    read_parameter_file,
-)
+from tumble_ros.parameters import ParameterValue
 
 PROG = "tumble-safety-area"
-EXIT_INTERRUPTED = 130
 DEFAULT_OUT = "results/safety_area"
 DEFAULT_EVERY_S = 0.5
 DEFAULT_BATCH_SIZE = 8
@@ -181,46 +176,16 @@ def build_parser() -> ArgumentParser:
 
 
 def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number (got {text!r})") from None
+    value = whole_number(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0 (got {value})")
     return value
 
 
 def _ensemble_size(text: str) -> int:
-    spec = PARAMETERS["ensemble.size"]
-    value = _count(text)
-    low, high = int(spec.minimum or 1), int(spec.maximum or 100000)
-    if not low <= value <= high:
-        raise argparse.ArgumentTypeError(f"must be in [{low}, {high}] (got {value})")
-    return value
-
-
-def resolve_parameters(args: argparse.Namespace) -> dict[str, ParameterValue]:
-    """Defaults, then ``--params``, then each ``--set`` in order (as ``tumble-forecast``)."""
-    params = default_parameters()
-    if args.params is not None:
-        try:
-            params.update(read_parameter_file(args.params))
-        except ParameterError as exc:
-            raise UsageError(f"--params: {exc}") from None
-        except (AttributeError, TypeError) as exc:
-            raise UsageError(f"--params: {args.params} is malformed ({exc})") from None
-    for assignment in args.assignments:
-        try:
-            name, value = parse_assignment(assignment)
-        except ParameterError as exc:
-            message = str(exc)
-            if message.startswith("unknown parameter"):
-                unknown = message.partition("'")[2].rpartition("'")[0]
-                close = difflib.get_close_matches(unknown, list(PARAMETERS), n=1)
-                message = "--set: " + message + (f" (did you mean {close[0]!r}?)" if close else "")
-            raise UsageError(message) from None
-        params[name] = value
-    return params
+    """``--ensemble``: within the range of ensemble.size; a negative size is refused as a count."""
+    _count(text)  # "must be >= 0 (got -3)" rather than the range
+    return ensemble_size(text)
 
 
 def _number(params: dict[str, ParameterValue], name: str) -> float:
@@ -319,7 +284,7 @@ def _write(path: Path, text: str) -> None:
 def run(argv: Sequence[str] | None) -> int:
     """Parse, read the trajectory, run the study, write the outputs."""
     args = build_parser().parse_args(argv)
-    params = resolve_parameters(args)
+    params = parameters_from_flags(args.params, args.assignments)
     for note in _check_physics(params):
         print(f"{PROG}: warning: {note}", file=sys.stderr)
 

@@ -34,7 +34,6 @@ import csv
 import difflib
 import json
 import math
-import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -42,23 +41,20 @@ from pathlib import Path
 from typing import Any
 
 from tumble_ros.cli import forecast as forecast_cli
-from tumble_ros.cli.forecast import (
+from tumble_ros.cli.common import (
+    EXIT_OK,
+    ArgumentParser,
     UsageError,
-    _ArgumentParser,
-    _check_output_path,
-    _one_line,
-    build_model,
-    initial_state,
-    json_safe,
-    resolve_parameters,
+    check_output_path,
+    refusing_plot_errors,
+    refusing_unwritable,
+    run_main,
 )
+from tumble_ros.cli.forecast import build_model, initial_state, json_safe, resolve_parameters
 from tumble_ros.parameters import PARAMETERS, ParameterError, ParameterValue
 from tumble_ros.physics.fall import FallForecast, InitialState
 
 PROG = "tumble-sweep"
-EXIT_OK = 0
-EXIT_INTERNAL_ERROR = 1
-EXIT_USAGE = 2
 
 #: Initial-state keys: ``tumble-forecast``'s flags without the leading dashes.
 STATE_KEYS = ("alpha0-deg", "alphadot0-deg-s", "speed-m-s", "gamma0-deg", "x0-m", "z0-m")
@@ -182,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     names, defaults, ranges and messages); ``--model``, ``--root``, ``--csv``, ``--plot``
     and ``--json`` are replaced by the sweep's.
     """
-    parser = _ArgumentParser(  # errors become UsageError: one line, exit 2
+    parser = ArgumentParser(  # errors become UsageError: one line, exit 2
         prog=PROG,
         parents=[forecast_cli.build_parser()],
         conflict_handler="resolve",  # the sweep's --model/--root/--csv/--plot/--json win
@@ -377,7 +373,7 @@ def parse_arguments(argv: Sequence[str] | None) -> SweepRequest:
     values = parse_values(key, args.values)
     groups = column_groups(args.model, args.root)
     for flag in ("--csv", "--plot"):
-        _check_output_path(flag, getattr(args, flag.lstrip("-")))
+        check_output_path(flag, getattr(args, flag.lstrip("-")))
     base = argparse.Namespace(**vars(args))
     for name in ("param", "values", "csv", "plot", "json"):
         delattr(base, name)
@@ -607,12 +603,10 @@ def _warn(message: str) -> None:
 
 def _write_outputs(request: SweepRequest, sweep: Sweep) -> None:
     if request.csv is not None:
-        try:
+        with refusing_unwritable("--csv", request.csv):
             write_csv(sweep, request.csv)
-        except OSError as exc:
-            raise UsageError(f"--csv: cannot write {request.csv}: {exc.strerror or exc}") from None
     if request.plot is not None:
-        try:
+        with refusing_plot_errors(request.plot):
             from tumble_ros.report.sweep_plots import plot_sweep
 
             plot_sweep(
@@ -621,14 +615,6 @@ def _write_outputs(request: SweepRequest, sweep: Sweep) -> None:
                 {group.label: sweep.series(group) for group in sweep.groups},
                 request.plot,
             )
-        except ModuleNotFoundError as exc:
-            raise UsageError(f"--plot: needs {exc.name} (pip install matplotlib)") from None
-        except OSError as exc:
-            raise UsageError(
-                f"--plot: cannot write {request.plot}: {exc.strerror or exc}"
-            ) from None
-        except ValueError as exc:  # unknown format (suffix)
-            raise UsageError(f"--plot: {_one_line(str(exc))}") from None
 
 
 def run(argv: Sequence[str] | None) -> int:
@@ -647,24 +633,7 @@ def run(argv: Sequence[str] | None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Console script entry point; returns the exit status (see the module docstring)."""
-    try:
-        return run(argv)
-    except UsageError as exc:
-        print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
-        return EXIT_USAGE
-    except SystemExit as exc:  # --help
-        return exc.code if isinstance(exc.code, int) else EXIT_OK
-    except KeyboardInterrupt:
-        return 130
-    except BrokenPipeError:
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
-    except Exception as exc:  # a bug, not a user error: still one line, never a traceback
-        print(
-            f"{PROG}: error: internal error: {type(exc).__name__}: {_one_line(str(exc))}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERNAL_ERROR
+    return run_main(PROG, run, argv, broken_pipe_ok=True)
 
 
 if __name__ == "__main__":
