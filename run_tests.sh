@@ -25,7 +25,7 @@ lint_paths=(tumble_ros test)
 
 step "ruff check" ruff check "${lint_paths[@]}"
 step "ruff format" ruff format --check "${lint_paths[@]}"
-step "mypy" mypy tumble_ros/physics tumble_ros/forecast tumble_ros/bag tumble_ros/study
+step "mypy" mypy tumble_ros/physics tumble_ros/forecast tumble_ros/bag tumble_ros/study tumble_ros/cli tumble_ros/report tumble_ros/parameters.py
 
 # Test the whole of test/ unless the arguments name paths or test ids themselves.
 pytest_args=("$@")

@@ -514,6 +514,20 @@ def parameters_from_document(
         raise ParameterError(f"{source}: {exc}") from None
 
 
+def number(values: Mapping[str, ParameterValue], name: str) -> float:
+    """The numeric parameter ``name`` of a validated set, as a float.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a number (a schema bug or an unvalidated set).
+    """
+    value = values[name]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{name}: expected a number (got {value!r})")
+    return float(value)
+
+
 def default_parameters() -> dict[str, ParameterValue]:
     """The shipped defaults (``config/predictor.yaml``), complete and validated."""
     text = resources.files("tumble_ros").joinpath("data/predictor.yaml").read_text("utf-8")

@@ -126,9 +126,11 @@ def _wait_for_forecast(env: dict[str, str], timeout_s: float) -> dict[str, Any]:
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
-        node.create_subscription(
-            String, "debris/forecast", lambda msg: records.append(json.loads(msg.data)), qos
-        )
+
+        def on_record(msg: String) -> None:
+            records.append(json.loads(msg.data))
+
+        node.create_subscription(String, "debris/forecast", on_record, qos)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + timeout_s

@@ -45,7 +45,7 @@ from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import footprint_geojson, to_json
 from tumble_ros.forecast.live_footprint import FootprintSettings, ensemble_footprint
 from tumble_ros.forecast.planar_state import VehicleState, quaternion_from_heading_pitch
-from tumble_ros.parameters import PARAMETERS, ParameterValue
+from tumble_ros.parameters import PARAMETERS, ParameterValue, number
 from tumble_ros.physics.aerodynamics import AeroTable
 from tumble_ros.physics.fall import BASE_CONFIGURATION, FallForecast, FallModel, InitialState
 from tumble_ros.report.summary import format_summary
@@ -369,15 +369,15 @@ def _forecast_debris(
     settings = FootprintSettings.from_parameters(params)
     release = _release_state(model, state)
     debris = ensemble_footprint(
-        model, release, dispersions, args.ensemble, int(params["ensemble.seed"]), settings
+        model, release, dispersions, args.ensemble, int(number(params, "ensemble.seed")), settings
     )
     impacts = debris.impacts
     footprint = debris.footprint
     if args.geojson is not None:
         origin = GeodeticOrigin(
-            float(params["origin.latitude_deg"]),
-            float(params["origin.longitude_deg"]),
-            float(params["origin.altitude_m"]),
+            number(params, "origin.latitude_deg"),
+            number(params, "origin.longitude_deg"),
+            number(params, "origin.altitude_m"),
         )
         document = footprint_geojson(
             origin,
@@ -391,7 +391,7 @@ def _forecast_debris(
                 "model": str(params["model.kind"]),
                 "fall_modes": impacts.mode_counts(),
             },
-            ground_up_m=float(params["ground_altitude_m"]),
+            ground_up_m=number(params, "ground_altitude_m"),
         )
         try:
             Path(args.geojson).write_text(to_json(document), encoding="utf-8")

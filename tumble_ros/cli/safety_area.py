@@ -48,7 +48,7 @@ from tumble_ros.cli.common import (
     positive_int,
     whole_number,
 )
-from tumble_ros.parameters import ParameterValue
+from tumble_ros.parameters import ParameterValue, number
 
 PROG = "tumble-safety-area"
 DEFAULT_OUT = "results/safety_area"
@@ -188,14 +188,6 @@ def _ensemble_size(text: str) -> int:
     return ensemble_size(text)
 
 
-def _number(params: dict[str, ParameterValue], name: str) -> float:
-    """A numeric parameter (the schema guarantees it; anything else is a bug)."""
-    value = params[name]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"{name} is {value!r}, not a number")
-    return float(value)
-
-
 def _check_physics(params: dict[str, ParameterValue]) -> list[str]:
     """Build the model and dispersions once here, so a bad value fails before any batch."""
     from tumble_ros.forecast.ensemble import Dispersions
@@ -309,7 +301,7 @@ def run(argv: Sequence[str] | None) -> int:
             "were left out",
             file=sys.stderr,
         )
-    size = args.ensemble if args.ensemble is not None else int(_number(params, "ensemble.size"))
+    size = args.ensemble if args.ensemble is not None else int(number(params, "ensemble.size"))
     try:
         study = sa.SafetyAreaStudy(trajectory, params, args.every, size, args.start, args.end)
     except sa.StudyError as exc:
@@ -343,17 +335,17 @@ def run(argv: Sequence[str] | None) -> int:
 
     summary = sa.summarize(result)
     origin = GeodeticOrigin(
-        _number(params, "origin.latitude_deg"),
-        _number(params, "origin.longitude_deg"),
-        _number(params, "origin.altitude_m"),
+        number(params, "origin.latitude_deg"),
+        number(params, "origin.longitude_deg"),
+        number(params, "origin.altitude_m"),
     )
     options = sa.GeoJsonOptions(
         origin=origin,
-        ground_up_m=_number(params, "ground_altitude_m"),
+        ground_up_m=number(params, "ground_altitude_m"),
         max_points=args.max_points,
         extra={
             "model": str(params["model.kind"]),
-            "containment": _number(params, "footprint.containment"),
+            "containment": number(params, "footprint.containment"),
             "trajectory": str(args.trajectory),
         },
     )

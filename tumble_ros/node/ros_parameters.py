@@ -37,6 +37,7 @@ from tumble_ros.parameters import (
     ParameterSpec,
     ParameterValue,
     default_parameters,
+    number,
     validate_parameter,
 )
 from tumble_ros.physics.fall import FallModel
@@ -136,13 +137,6 @@ def _widened(parameter: Parameter) -> Parameter:
     return parameter
 
 
-def _number(values: Mapping[str, ParameterValue], name: str) -> float:
-    value = values[name]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{name}: expected a number (got {value!r})")
-    return float(value)
-
-
 @dataclass(frozen=True)
 class PredictorConfig:
     """One consistent parameter set and what the forecasts build from it.
@@ -179,9 +173,9 @@ class PredictorConfig:
             model = FallModel.from_parameters(values)
             Dispersions.from_parameters(values)  # checks the debris classes against their weights
             origin = GeodeticOrigin(
-                _number(values, "origin.latitude_deg"),
-                _number(values, "origin.longitude_deg"),
-                _number(values, "origin.altitude_m"),
+                number(values, "origin.latitude_deg"),
+                number(values, "origin.longitude_deg"),
+                number(values, "origin.altitude_m"),
             )
         except ParameterError:
             raise
@@ -201,7 +195,7 @@ class PredictorConfig:
 
     @property
     def max_age_s(self) -> float:
-        return _number(self.values, "state.max_age_s")
+        return number(self.values, "state.max_age_s")
 
     def record_context(self) -> RecordContext:
         settings = self.model.settings
@@ -209,10 +203,10 @@ class PredictorConfig:
             model=settings.kind,
             root=settings.root if settings.kind == "free_fall" else None,
             wake=settings.wake,
-            ensemble_seed=int(_number(self.values, "ensemble.seed")),
+            ensemble_seed=int(number(self.values, "ensemble.seed")),
             parameters_hash=self.parameters_hash,
             world_frame=self.world_frame,
-            ensemble_size=int(_number(self.values, "ensemble.size")),
+            ensemble_size=int(number(self.values, "ensemble.size")),
         )
 
 
