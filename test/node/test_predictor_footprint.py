@@ -615,3 +615,60 @@ def test_the_thread_holds_a_refresh_back_until_the_terminations_are_answered() -
     finally:
         pending.close()
         worker.stop()
+
+
+def test_a_refresh_pauses_between_its_stages_for_a_termination() -> None:
+    values = {**PARAMETERS, "ensemble.size": 32, "footprint.rate_hz": 20.0}
+    config = _Config(values, FallModel.from_parameters(values), ORIGIN)
+    pending = PendingTerminations()
+    published: list[tuple[FootprintUpdate, float]] = []
+    events = threading.Condition()
+    calls = [0]
+    answered_at: list[float] = []
+    wait_s = 0.5
+    clock = [100.0]
+
+    def answer_later() -> None:
+        time.sleep(wait_s)
+        answered_at.append(time.monotonic())
+        pending.done()
+
+    def hold(timeout_s: float) -> bool:
+        calls[0] += 1
+        # Per refresh: one hold before it starts, then its pauses (after the sampling, after the
+        # integration, ...). Call 10 is the second refresh's pause after its integration: a
+        # termination arrives during that refresh and is being forecast.
+        if calls[0] == 10:
+            pending.submit("topic", 1.0, NS)
+            assert pending.take(timeout_s=1.0) is not None
+            threading.Thread(target=answer_later, daemon=True).start()
+        return pending.wait_idle(timeout_s)
+
+    def publish(update: FootprintUpdate) -> None:
+        with events:
+            published.append((update, time.monotonic()))
+            events.notify_all()
+
+    def now_s() -> float:
+        clock[0] += 0.01
+        return clock[0]
+
+    worker = FootprintWorker(
+        lambda: config, lambda stamp_s: _state(stamp_s), now_s, publish, hold, lambda _: None
+    )
+    worker.start()
+    try:
+        with events:
+            assert events.wait_for(lambda: len(published) >= 2, timeout=20.0)
+        # The first refresh pauses at every stage: more than the holds before it starts and
+        # before it is published.
+        assert calls[0] >= 9
+        second, published_at = published[1]
+        assert second.seq == 2
+        assert answered_at and published_at >= answered_at[0]
+        # The refresh waited for the termination mid-computation; its computing time does not
+        # count the wait.
+        assert second.refresh_time_s < wait_s
+    finally:
+        pending.close()
+        worker.stop()

@@ -9,21 +9,35 @@ line (``tumble-forecast --ensemble``) and the safety-area study. No ROS here.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from typing import Any, TypeAlias
 
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
 from ..physics import FallModel
-from .ensemble import Dispersions, EnsembleImpacts, EnsembleMembers, forecast_ensemble
+from .ensemble import (
+    Dispersions,
+    EnsembleImpacts,
+    EnsembleMembers,
+    integrate_ensemble,
+    sample_members,
+)
 from .footprint import FootprintResult, RollingFootprint, containment_polygon
 from .geodesy import GeodeticOrigin
 from .geojson import footprint_geojson
 from .planar_state import VehicleState
 
 Footprint: TypeAlias = Polygon | MultiPolygon
+#: Runs the batch kernel of an ensemble: ``integrate(model, members)``.
+Integrate: TypeAlias = Callable[[FallModel, EnsembleMembers], EnsembleImpacts]
+#: Called between the stages of a refresh; may block (to let more urgent work go first).
+Pause: TypeAlias = Callable[[], object]
+
+
+def _no_pause() -> None:
+    return None
 
 
 @dataclass(frozen=True)
@@ -72,11 +86,49 @@ def ensemble_footprint(
     seed: int,
     settings: FootprintSettings,
     previous_axis: np.ndarray | None = None,
+    *,
+    integrate: Integrate = integrate_ensemble,
+    pause: Pause = _no_pause,
 ) -> EnsembleFootprint:
-    """Sample and integrate the ensemble around ``state`` and draw its footprint."""
+    """Sample and integrate the ensemble around ``state`` and draw its footprint.
+
+    Parameters
+    ----------
+    model : FallModel
+        The fall model.
+    state : VehicleState
+        The state the members are dispersed around.
+    dispersions : Dispersions
+        What varies between members.
+    size, seed : int
+        Members (member 0 the nominal) and the seed of their sampling.
+    settings : FootprintSettings
+        How the polygon is drawn.
+    previous_axis : numpy.ndarray, shape (3,), optional
+        The last usable plane axis, for a vertical rise.
+    integrate : callable, optional
+        ``integrate(model, members)``: runs the batch kernel (default
+        `~tumble_ros.forecast.ensemble.integrate_ensemble`, on the calling thread); a caller
+        may run it elsewhere, e.g. on a thread of lower priority.
+    pause : callable, optional
+        Called between the stages (sampling, integration, polygon); it may block, so that a
+        caller can let more urgent work have the interpreter. Its wait is not timed.
+
+    Returns
+    -------
+    EnsembleFootprint
+    """
     started = time.perf_counter()
-    members, impacts = forecast_ensemble(model, state, dispersions, size, seed, previous_axis)
+    members = sample_members(model, state, dispersions, size, seed, previous_axis)
+    sampled = time.perf_counter()
+    pause()
+    resumed = time.perf_counter()
+    impacts = integrate(model, members)
     integrated = time.perf_counter()
+    # As forecast_ensemble: the solve time covers the sampling and the integration.
+    impacts = replace(impacts, solve_time_s=(sampled - started) + (integrated - resumed))
+    pause()
+    hull_started = time.perf_counter()
     footprint = containment_polygon(
         impacts.impact_enu_m[:, :2],
         containment=settings.containment,
@@ -89,8 +141,8 @@ def ensemble_footprint(
         members=members,
         impacts=impacts,
         footprint=footprint,
-        ensemble_time_s=integrated - started,
-        hull_time_s=time.perf_counter() - integrated,
+        ensemble_time_s=impacts.solve_time_s,
+        hull_time_s=time.perf_counter() - hull_started,
     )
 
 
@@ -128,11 +180,37 @@ class FootprintTracker:
         seed: int,
         settings: FootprintSettings,
         previous_axis: np.ndarray | None = None,
+        *,
+        integrate: Integrate = integrate_ensemble,
+        pause: Pause = _no_pause,
     ) -> FootprintRefresh:
-        """Forecast the ensemble for ``state`` and fold its footprint into the window."""
+        """Forecast the ensemble for ``state`` and fold its footprint into the window.
+
+        ``integrate`` and ``pause`` are `ensemble_footprint`'s; ``pause`` is also called
+        before the union. ``total_time_s`` leaves out the time spent in ``pause``.
+        """
+        paused = 0.0
+
+        def timed_pause() -> None:
+            nonlocal paused
+            began = time.perf_counter()
+            pause()
+            paused += time.perf_counter() - began
+
         started = time.perf_counter()
         self._rolling.window_s = settings.window_s
-        current = ensemble_footprint(model, state, dispersions, size, seed, settings, previous_axis)
+        current = ensemble_footprint(
+            model,
+            state,
+            dispersions,
+            size,
+            seed,
+            settings,
+            previous_axis,
+            integrate=integrate,
+            pause=timed_pause,
+        )
+        timed_pause()
         union_started = time.perf_counter()
         self._rolling.add(state.stamp_s, current.footprint.polygon)
         rolling = self._rolling.union()
@@ -142,7 +220,7 @@ class FootprintTracker:
             rolling=rolling,
             states_in_window=len(self._rolling),
             union_time_s=finished - union_started,
-            total_time_s=finished - started,
+            total_time_s=finished - started - paused,
         )
 
 

@@ -10,14 +10,19 @@ next at once, never by a backlog. A stale or unusable state skips the refresh an
 
 Terminations come first. The thread is not the termination worker's and shares no lock with it
 during a computation: the compiled kernels release the GIL and the ``omp`` threading layer is
-thread-safe, so a termination's nominal forecast runs while an ensemble integrates. The thread's
-parallel kernels use one processor fewer than numba's pool (at least one), so that a refresh
-never occupies every processor, and the thread runs at a lower scheduling priority (a higher
-nice value, Linux), so that the executor's threads (state, terminations) and the termination
-worker win a contended processor from it. Before it starts a refresh, and again before it
-publishes one, the thread waits (boundedly) until no termination is waiting or being forecast,
-so that a termination received during a refresh is answered before that refresh's footprint goes
-out, and the refresh does not compete with a termination's own ensemble for the processors.
+thread-safe, so a termination's nominal forecast runs while an ensemble integrates. The
+refresh's batch kernel runs on a thread of its own (:class:`KernelThread`) at a lower scheduling
+priority (a higher nice value, Linux), so that the executor's threads (state, terminations) and
+the termination worker win a contended processor from it; its parallel kernels use one processor
+fewer than numba's pool (at least one), so that a refresh never occupies every processor. The
+refresh's Python stages hold the GIL and so stay at the node's priority: a GIL holder kept off a
+busy processor by its nice value would hold up every thread of the node (priority inversion).
+Before it starts a refresh, the thread waits (boundedly) until no termination is waiting or being
+forecast; between the stages of the refresh (sampling, integration, polygon, union, GeoJSON,
+messages) and before it publishes, it pauses the same way (:meth:`FootprintWorker.pause`), so
+that a termination received during a refresh is answered before that refresh's footprint goes
+out, competes with at most the stage in progress for the interpreter, and the refresh does not
+compete with a termination's own ensemble for the processors.
 
 Parameters are read at the start of each refresh: ``ensemble.*`` and ``footprint.*`` take effect
 at the next one. A change of ``footprint.window_s`` only re-trims the union; a change of anything
@@ -31,9 +36,11 @@ from __future__ import annotations
 
 import math
 import os
+import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -42,6 +49,7 @@ import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
+from tumble_ros.forecast.ensemble import EnsembleImpacts, EnsembleMembers, integrate_ensemble
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import to_json
 from tumble_ros.forecast.live_footprint import (
@@ -49,6 +57,8 @@ from tumble_ros.forecast.live_footprint import (
     FootprintRefresh,
     FootprintSettings,
     FootprintTracker,
+    Integrate,
+    Pause,
     refresh_geojson,
 )
 from tumble_ros.forecast.planar_state import FloatArray, StateError
@@ -59,11 +69,13 @@ from tumble_ros.physics.fall import FallModel
 #: The shortest rolling window, s: ``footprint.window_s = 0`` means the current state's own
 #: footprint, which a window this short holds alone.
 MIN_WINDOW_S = 1e-6
-#: Longest wait for the terminations in flight before a refresh starts or is published, s. A
+#: Longest wait for the terminations in flight before a refresh starts, and longest of all the
+#: pauses of one refresh for them (between its stages, before it is published), s. A
 #: termination's forecast takes well under a second at the default ensemble size; the bound
 #: only keeps a flood of terminations from silencing the live picture.
 HOLD_FOR_TERMINATIONS_S = 5.0
-#: How much nicer than the rest of the node the thread runs (Linux thread priority).
+#: How much nicer than the rest of the node the refresh's kernel thread runs (Linux thread
+#: priority).
 NICENESS = 10
 #: How often an idle or waiting thread looks at its parameters and at shutdown, s.
 _POLL_S = 0.2
@@ -77,6 +89,81 @@ def default_kernel_threads() -> int:
     """One fewer than numba's thread pool, at least one: what a worker's kernels may use."""
     pool = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     return max(1, pool - 1)
+
+
+def lower_priority(niceness: int) -> bool:
+    """Add ``niceness`` to the calling thread's nice value (Linux: per thread).
+
+    Threads the caller starts afterwards (an OpenMP team's, say) inherit it. Returns whether
+    it was done: 0, a system without ``os.setpriority`` or a refusal leave the thread alone.
+    """
+    if niceness <= 0 or not hasattr(os, "setpriority"):
+        return False
+    try:
+        # On Linux PRIO_PROCESS with a thread id sets that thread's nice value alone.
+        thread = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, thread, os.getpriority(os.PRIO_PROCESS, thread) + niceness)
+    except OSError:  # not permitted here: run at the node's priority
+        return False
+    return True
+
+
+class KernelThread:
+    """A thread of its own, at a lower priority, that runs the refresh's compiled kernels.
+
+    The batch kernel releases the GIL, so the refresh thread only waits for it here; its own
+    Python stages (sampling, polygon, union, GeoJSON, messages), which hold the GIL, stay at
+    the node's priority. A thread that holds the GIL at a low priority would make every other
+    thread of the node wait whenever a busy processor keeps it off the CPU: the priority
+    inversion the GIL turns a nice value into.
+
+    Parameters
+    ----------
+    kernel_threads : int
+        Threads of the parallel kernels launched from it.
+    niceness : int
+        Added to its nice value (see `lower_priority`).
+    """
+
+    def __init__(self, kernel_threads: int, niceness: int) -> None:
+        self._kernel_threads = kernel_threads
+        self._niceness = niceness
+        self._jobs: queue.SimpleQueue[
+            tuple[Future[EnsembleImpacts], FallModel, EnsembleMembers] | None
+        ] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="footprint-kernels", daemon=True)
+        self._started = False
+        self._start_lock = threading.Lock()
+
+    def integrate(self, model: FallModel, members: EnsembleMembers) -> EnsembleImpacts:
+        """`~tumble_ros.forecast.ensemble.integrate_ensemble` on this thread; waits for it.
+
+        Raises
+        ------
+        Exception
+            Whatever the integration raised.
+        """
+        with self._start_lock:
+            if not self._started:
+                self._thread.start()
+                self._started = True
+        done: Future[EnsembleImpacts] = Future()
+        self._jobs.put((done, model, members))
+        return done.result()
+
+    def stop(self) -> None:
+        """Let the thread end after the job in progress."""
+        self._jobs.put(None)
+
+    def _run(self) -> None:
+        lower_priority(self._niceness)
+        numba.set_num_threads(self._kernel_threads)  # for this thread's kernel launches only
+        while (job := self._jobs.get()) is not None:
+            done, model, members = job
+            try:
+                done.set_result(integrate_ensemble(model, members))
+            except BaseException as exc:  # handed to the waiting refresh
+                done.set_exception(exc)
 
 
 class ParameterSet(Protocol):
@@ -188,7 +275,8 @@ class FootprintUpdate:
     started_stamp_s, computed_stamp_s : float
         When the refresh started and when its computation ended, s (ROS clock).
     refresh_time_s : float
-        Wall time of the computation (ensemble, polygon, union, GeoJSON), s.
+        Wall time of the computation (ensemble, polygon, union, GeoJSON), s, without the pauses
+        for terminations.
     outline_enu_m : numpy.ndarray, shape (n, 2)
         `footprint_outline` of the rolling union, m.
     ground_altitude_m : float
@@ -259,15 +347,15 @@ class FootprintWorker:
         Publishes an update; called on this thread.
     hold : callable
         ``hold(timeout_s)``: returns once no termination is waiting or being forecast (True), or
-        after ``timeout_s`` (False).
+        after ``timeout_s`` (False). Called before a refresh and at its pauses (`pause`).
     report_error : callable
         Told about a refresh that failed (for the log).
     kernel_threads : int, optional
         Threads of this thread's parallel kernels; default one fewer than numba's pool, at
         least one.
     niceness : int, optional
-        Added to the thread's nice value where the system allows per-thread priorities
-        (Linux); 0 leaves it alone.
+        Added to the nice value of the refresh's kernel thread (`KernelThread`) where the system
+        allows per-thread priorities (Linux); 0 leaves it alone.
     """
 
     def __init__(
@@ -294,6 +382,7 @@ class FootprintWorker:
         self._report_error = report_error
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name="footprint-worker", daemon=True)
+        self._kernels = KernelThread(self._kernel_threads, self._niceness)
         self._lock = threading.Lock()
         # Touched by this thread only:
         self._config_source: ParameterSet | None = None
@@ -301,6 +390,7 @@ class FootprintWorker:
         self._tracker: FootprintTracker | None = None
         self._union_key: str | None = None
         self._previous_axis: FloatArray | None = None
+        self._hold_until = -math.inf  # monotonic s: the refresh in progress waits until then
         # Behind the lock (read by diagnostics):
         self._rate_hz = 0.0
         self._ensemble_size = 0
@@ -357,22 +447,26 @@ class FootprintWorker:
             self._config = FootprintConfig.of(source)
         return self._config
 
-    def _lower_priority(self) -> None:
-        """Make this thread (and the kernel threads it starts, which inherit it) nicer."""
-        if self._niceness <= 0 or not hasattr(os, "setpriority"):
-            return
-        try:
-            # On Linux PRIO_PROCESS with a thread id sets that thread's nice value alone.
-            thread = threading.get_native_id()
-            os.setpriority(
-                os.PRIO_PROCESS, thread, os.getpriority(os.PRIO_PROCESS, thread) + self._niceness
-            )
-        except OSError:  # not permitted here: run at the node's priority
-            pass
+    def pause(self) -> None:
+        """Let the terminations in flight go first, within the refresh's budget of waiting.
+
+        Called on this thread between two stages of a refresh (and by ``publish``, between two
+        messages): returns at once when no termination is waiting or being forecast, else once
+        none is, or once the refresh has waited ``HOLD_FOR_TERMINATIONS_S`` in all. Outside a
+        refresh it returns at once.
+        """
+        remaining = self._hold_until - time.monotonic()
+        if remaining > 0.0:
+            self._hold(remaining)
 
     def _run(self) -> None:
-        self._lower_priority()
         numba.set_num_threads(self._kernel_threads)  # for this thread's kernel launches only
+        try:
+            self._loop()
+        finally:
+            self._kernels.stop()
+
+    def _loop(self) -> None:
         last_started = -math.inf
         while not self._stopping.is_set():
             try:
@@ -395,6 +489,8 @@ class FootprintWorker:
             if self._stopping.is_set():
                 break
             last_started = time.monotonic()
+            # The refresh's pauses for terminations share one bound (see `pause`).
+            self._hold_until = last_started + HOLD_FOR_TERMINATIONS_S
             try:
                 self._refresh(config)
             except Exception as exc:  # the thread must outlive any one refresh
@@ -410,6 +506,8 @@ class FootprintWorker:
                     self._report_error(message)
                 except Exception:  # nothing left to report with (shutting down): carry on
                     pass
+            finally:
+                self._hold_until = -math.inf
 
     def _skip(self, reason: str) -> None:
         with self._lock:
@@ -445,6 +543,8 @@ class FootprintWorker:
                 started_stamp,
                 self._now_s,
                 self._previous_axis,
+                integrate=self._kernels.integrate,
+                pause=self.pause,
             )
         except StateError as exc:
             with self._lock:
@@ -455,7 +555,7 @@ class FootprintWorker:
         if nominal.plane_source in ("velocity", "body_axis"):
             self._previous_axis = np.array(nominal.plane_axis)
         # A termination received during the computation is answered before this goes out.
-        self._hold(HOLD_FOR_TERMINATIONS_S)
+        self.pause()
         if self._stopping.is_set():
             return
         self._publish(update)
@@ -476,6 +576,9 @@ def compute_update(
     started_stamp_s: float,
     now_s: Callable[[], float],
     previous_axis: FloatArray | None = None,
+    *,
+    integrate: Integrate = integrate_ensemble,
+    pause: Pause = lambda: None,
 ) -> FootprintUpdate:
     """One refresh: the ensemble around ``lookup.state``, folded into ``tracker``; its GeoJSON.
 
@@ -495,12 +598,25 @@ def compute_update(
         The ROS clock, s, for the end of the computation.
     previous_axis : numpy.ndarray, shape (3,), optional
         The last usable plane axis, for a vertical rise.
+    integrate : callable, optional
+        Runs the ensemble's batch kernel (`FootprintTracker.refresh`); default on this thread.
+    pause : callable, optional
+        Called between the stages (sampling, integration, polygon, union, GeoJSON); it may
+        block. ``refresh_time_s`` leaves its waits out.
 
     Raises
     ------
     StateError
         If the state is unusable.
     """
+    paused = 0.0
+
+    def timed_pause() -> None:
+        nonlocal paused
+        began = time.perf_counter()
+        pause()
+        paused += time.perf_counter() - began
+
     started = time.perf_counter()
     ensemble, settings = config.ensemble, config.settings
     refresh = tracker.refresh(
@@ -511,14 +627,18 @@ def compute_update(
         ensemble.seed,
         replace(settings, window_s=max(settings.window_s, MIN_WINDOW_S)),
         previous_axis,
+        integrate=integrate,
+        pause=timed_pause,
     )
     impacts = refresh.current.impacts
     iip_fall_time = float(impacts.fall_time_s[0]) if bool(impacts.impacted[0]) else None
+    timed_pause()
     document = refresh_geojson(
         refresh, config.origin, config.model.settings.kind, settings, config.ground_altitude_m
     )
+    timed_pause()
     computed_stamp = now_s()
-    refresh_time = time.perf_counter() - started
+    refresh_time = time.perf_counter() - started - paused
     _add_properties(
         document,
         {

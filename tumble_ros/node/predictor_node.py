@@ -698,6 +698,11 @@ class PredictorNode(Node):
             self._iip_pub.publish(iip)
         self._footprint_pub.publish(footprint_msg(update, header))
         self._footprint_geojson_pub.publish(geojson_msg(update))
+        # Building and converting the markers (the termination's too: the board publishes the
+        # whole picture) holds the interpreter for a while: a termination received meanwhile
+        # goes first.
+        if self._footprint is not None:
+            self._footprint.pause()
         self._marker_board.show_live(live_markers(update, header))
 
     def _footprint_failed(self, message: str) -> None:
