@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 
 from tumble_ros.parameters import NODE_NAME, ParameterError
 
@@ -34,13 +34,14 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     # Imported after init: loading the physics (numba) takes a moment, and an import error
     # should still be reported through a shut-down context.
+    from tumble_ros.node.executor import PredictorExecutor
     from tumble_ros.node.predictor_node import PredictorNode
 
     node: PredictorNode | None = None
-    executor: MultiThreadedExecutor | None = None
+    executor: PredictorExecutor | None = None
     try:
         node = PredictorNode()
-        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
+        executor = PredictorExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         executor.spin()
     except ParameterError as exc:
