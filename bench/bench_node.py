@@ -26,30 +26,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import random
-import signal
 import statistics
-import subprocess
 import sys
-import tempfile
 import threading
 import time
-from pathlib import Path
+
+from predictor_process import PredictorProcess, configure_environment, predictor_command
+from probe_qos import reliable_qos
 
 TARGET_P95_MS = 15.0
 TARGET_ENSEMBLE_P95_MS = 100.0
-START_TIMEOUT_S = 60.0
 WAIT_S = 10.0
-
-
-def _environment() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env.setdefault("NUMBA_THREADING_LAYER", "omp")
-    return env
 
 
 def _percentile(sorted_values: list[float], fraction: float) -> float:
@@ -88,41 +76,26 @@ def main(argv: list[str] | None = None) -> int:
 
     # This process times arrivals in a callback of its executor thread while the main thread
     # publishes: the same GIL hand-over cost as in the node (see predictor_main) would be
-    # charged to the node. The console's own latency is not what is measured.
-    sys.setswitchinterval(0.0002)
-    os.environ.update(_environment())
-    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ:
-        import importlib.resources
-
-        profile = importlib.resources.files("tumble_ros").joinpath("data/fastdds_localhost.xml")
-        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    # charged to the node; configure_environment sets the node's switch interval here too. The
+    # console's own latency is not what is measured.
+    configure_environment()
 
     import rclpy
-    from ament_index_python.packages import get_package_prefix
     from geometry_msgs.msg import PointStamped, PoseArray, PoseStamped, TwistStamped
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Empty, Header, String
 
-    prefix = Path(get_package_prefix("tumble_ros"))
-    executable = prefix / "lib" / "tumble_ros" / "predictor"
-    config = prefix / "share" / "tumble_ros" / "config" / "predictor.yaml"
-    log = tempfile.NamedTemporaryFile(prefix="bench_predictor_", suffix=".log", delete=False)
-    command = [
-        str(executable),
-        "--ros-args",
-        "--params-file",
-        str(config),
+    command = predictor_command(
         "-p",
         f"footprint.rate_hz:={args.footprint_rate!r}",
         "-p",
         f"ensemble.size:={args.ensemble_size}",
-    ]
+    )
     if args.attach:
         command = [sys.executable, "-c", "import time; time.sleep(3600)"]
-    process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ))
+    predictor = PredictorProcess(command, log_prefix="bench_predictor_")
 
     context = Context()
     rclpy.init(context=context)
@@ -130,16 +103,6 @@ def main(argv: list[str] | None = None) -> int:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
-
-    def qos(depth: int, transient_local: bool = False) -> QoSProfile:
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=depth,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL
-            if transient_local
-            else DurabilityPolicy.VOLATILE,
-        )
 
     arrivals: list[float] = []
     ensemble_arrivals: list[tuple[float, int]] = []
@@ -168,19 +131,19 @@ def main(argv: list[str] | None = None) -> int:
             records.append(json.loads(msg.data))
             arrived.notify_all()
 
-    pose_pub = node.create_publisher(PoseStamped, "vehicle/pose", qos(100))
-    twist_pub = node.create_publisher(TwistStamped, "vehicle/twist", qos(100))
-    empty_pub = node.create_publisher(Empty, "flight_termination", qos(10))
-    stamped_pub = node.create_publisher(Header, "flight_termination/stamped", qos(10))
+    pose_pub = node.create_publisher(PoseStamped, "vehicle/pose", reliable_qos(100))
+    twist_pub = node.create_publisher(TwistStamped, "vehicle/twist", reliable_qos(100))
+    empty_pub = node.create_publisher(Empty, "flight_termination", reliable_qos(10))
+    stamped_pub = node.create_publisher(Header, "flight_termination/stamped", reliable_qos(10))
     impact_sub = node.create_subscription(
-        PointStamped, "debris/nominal_impact", on_impact, qos(1, transient_local=True)
+        PointStamped, "debris/nominal_impact", on_impact, reliable_qos(1, transient_local=True)
     )
     points_sub = node.create_subscription(
-        PoseArray, "debris/impact_points", on_impact_points, qos(1, transient_local=True)
+        PoseArray, "debris/impact_points", on_impact_points, reliable_qos(1, transient_local=True)
     )
-    node.create_subscription(String, "debris/forecast", on_record, qos(100, True))
+    node.create_subscription(String, "debris/forecast", on_record, reliable_qos(100, True))
     node.create_subscription(
-        String, "debris/footprint_geojson", on_footprint, qos(1, transient_local=True)
+        String, "debris/footprint_geojson", on_footprint, reliable_qos(1, transient_local=True)
     )
 
     # A vehicle climbing at 1500 m/s through 45 km, heading north-east, pitching slowly.
@@ -214,18 +177,16 @@ def main(argv: list[str] | None = None) -> int:
     streamer: threading.Thread | None = None
     try:
         spinner.start()
-        deadline = time.monotonic() + START_TIMEOUT_S
         publishers = (pose_pub, twist_pub, empty_pub, stamped_pub)
-        while not (
-            all(p.get_subscription_count() > 0 for p in publishers)
-            and impact_sub.get_publisher_count() > 0
-            and points_sub.get_publisher_count() > 0
+        if not predictor.wait_ready(
+            lambda: (
+                all(p.get_subscription_count() > 0 for p in publishers)
+                and impact_sub.get_publisher_count() > 0
+                and points_sub.get_publisher_count() > 0
+            ),
+            who="bench",
         ):
-            if process.poll() is not None or time.monotonic() > deadline:
-                print(Path(log.name).read_text(), file=sys.stderr)
-                print("bench: the predictor did not come up", file=sys.stderr)
-                return 1
-            time.sleep(0.05)
+            return 1
         # The state flows from a thread of its own, so that the executor thread only times
         # arrivals.
         streaming = threading.Event()
@@ -338,15 +299,8 @@ def main(argv: list[str] | None = None) -> int:
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-            try:
-                process.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(timeout=10.0)
-        log.close()
-        os.unlink(log.name)
+        predictor.stop()
+        predictor.close(remove_log=True)
 
 
 if __name__ == "__main__":

@@ -28,12 +28,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import signal
 import statistics
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections import Counter
@@ -43,7 +39,6 @@ from pathlib import Path
 from typing import Any
 
 NS = 1_000_000_000
-START_TIMEOUT_S = 60.0
 #: State time of the first sample, s: a fixed epoch, so that stamps do not depend on the clock.
 EPOCH_S = 1_000_000
 #: How long after the last termination its record may take to arrive, s.
@@ -321,15 +316,6 @@ def run_soak(
 # --------------------------------------------------------------------------------------------
 
 
-def _environment() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env.setdefault("NUMBA_THREADING_LAYER", "omp")
-    return env
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     defaults = SoakSettings()
@@ -356,47 +342,26 @@ def main(argv: list[str] | None = None) -> int:
         max_growth_mb=args.max_growth_mb,
     )
 
-    sys.setswitchinterval(0.0002)  # as the node does (predictor_main)
-    os.environ.update(_environment())
-    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ:
-        import importlib.resources
+    # Imported here, not at the top: test/node/test_soak.py loads this file by path, without
+    # bench/ on sys.path, and needs only run_soak and its dataclasses.
+    from predictor_process import PredictorProcess, configure_environment, predictor_command
+    from probe_qos import reliable_qos
 
-        profile = importlib.resources.files("tumble_ros").joinpath("data/fastdds_localhost.xml")
-        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    configure_environment()  # before rclpy is imported; the node's switch interval too
 
     import json
 
     import rclpy
-    from ament_index_python.packages import get_package_prefix
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Header, String
 
-    prefix = Path(get_package_prefix("tumble_ros"))
-    executable = prefix / "lib" / "tumble_ros" / "predictor"
-    config = prefix / "share" / "tumble_ros" / "config" / "predictor.yaml"
-    log = tempfile.NamedTemporaryFile(prefix="soak_predictor_", suffix=".log", delete=False)
     sim_time = [] if args.no_sim_time else ["-p", "use_sim_time:=true"]
-    process = subprocess.Popen(
-        [str(executable), "--ros-args", "--params-file", str(config), *sim_time],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        env=dict(os.environ),
-    )
-
-    def qos(depth: int, transient_local: bool = False) -> QoSProfile:
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=depth,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL
-            if transient_local
-            else DurabilityPolicy.VOLATILE,
-        )
+    predictor = PredictorProcess(predictor_command(*sim_time), log_prefix="soak_predictor_")
+    process = predictor.process
 
     context = Context()
     rclpy.init(context=context)
@@ -414,31 +379,33 @@ def main(argv: list[str] | None = None) -> int:
         with lock:
             return list(records)
 
-    pose_pub = node.create_publisher(PoseStamped, "vehicle/pose", qos(100))
-    twist_pub = node.create_publisher(TwistStamped, "vehicle/twist", qos(100))
-    stamped_pub = node.create_publisher(Header, "flight_termination/stamped", qos(10))
-    clock_pub = None if args.no_sim_time else node.create_publisher(Clock, "/clock", qos(1))
-    record_sub = node.create_subscription(String, "debris/forecast", on_record, qos(100, True))
+    pose_pub = node.create_publisher(PoseStamped, "vehicle/pose", reliable_qos(100))
+    twist_pub = node.create_publisher(TwistStamped, "vehicle/twist", reliable_qos(100))
+    stamped_pub = node.create_publisher(Header, "flight_termination/stamped", reliable_qos(10))
+    clock_pub = (
+        None if args.no_sim_time else node.create_publisher(Clock, "/clock", reliable_qos(1))
+    )
+    record_sub = node.create_subscription(
+        String, "debris/forecast", on_record, reliable_qos(100, True)
+    )
     spinner = threading.Thread(target=executor.spin, daemon=True)
     try:
         spinner.start()
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while not (
-            all(p.get_subscription_count() > 0 for p in (pose_pub, twist_pub, stamped_pub))
-            and record_sub.get_publisher_count() > 0
-            and "ready:" in Path(log.name).read_text(errors="replace")
+        if not predictor.wait_ready(
+            lambda: (
+                all(p.get_subscription_count() > 0 for p in (pose_pub, twist_pub, stamped_pub))
+                and record_sub.get_publisher_count() > 0
+                and "ready:" in predictor.log()
+            ),
+            who="soak",
         ):
-            if process.poll() is not None or time.monotonic() > deadline:
-                print(Path(log.name).read_text(errors="replace"), file=sys.stderr)
-                print("soak: the predictor did not come up", file=sys.stderr)
-                return 1
-            time.sleep(0.05)
+            return 1
         print(
             f"soak: {settings.warmup_s:g} s warm-up + {settings.state_s:g} s of "
             f"{settings.rate_hz:g} Hz state at {settings.speedup:g}x, a termination every "
             f"{settings.termination_every_s:g} s, "
             f"{'wall clock' if args.no_sim_time else 'sim time'} "
-            f"(predictor pid {process.pid}, log {log.name})"
+            f"(predictor pid {process.pid}, log {predictor.log_path})"
         )
         io = SoakIO(
             publish_pose=pose_pub.publish,
@@ -467,14 +434,8 @@ def main(argv: list[str] | None = None) -> int:
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-            try:
-                process.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(timeout=10.0)
-        log.close()
+        predictor.stop()
+        predictor.close()
 
 
 if __name__ == "__main__":
