@@ -40,6 +40,25 @@ def _no_pause() -> None:
     return None
 
 
+class TimedPause:
+    """A `Pause` that adds up the time spent in it, so that a stage's time can leave it out.
+
+    Parameters
+    ----------
+    pause : callable
+        The pause to time.
+    """
+
+    def __init__(self, pause: Pause) -> None:
+        self._pause = pause
+        self.paused_s = 0.0
+
+    def __call__(self) -> None:
+        began = time.perf_counter()
+        self._pause()
+        self.paused_s += time.perf_counter() - began
+
+
 @dataclass(frozen=True)
 class FootprintSettings:
     """How the footprint is drawn around the ensemble's impacts (``footprint.*``)."""
@@ -189,14 +208,7 @@ class FootprintTracker:
         ``integrate`` and ``pause`` are `ensemble_footprint`'s; ``pause`` is also called
         before the union. ``total_time_s`` leaves out the time spent in ``pause``.
         """
-        paused = 0.0
-
-        def timed_pause() -> None:
-            nonlocal paused
-            began = time.perf_counter()
-            pause()
-            paused += time.perf_counter() - began
-
+        timed_pause = TimedPause(pause)
         started = time.perf_counter()
         self._rolling.window_s = settings.window_s
         current = ensemble_footprint(
@@ -220,7 +232,7 @@ class FootprintTracker:
             rolling=rolling,
             states_in_window=len(self._rolling),
             union_time_s=finished - union_started,
-            total_time_s=finished - started - paused,
+            total_time_s=finished - started - timed_pause.paused_s,
         )
 
 

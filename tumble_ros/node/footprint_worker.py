@@ -59,6 +59,7 @@ from tumble_ros.forecast.live_footprint import (
     FootprintTracker,
     Integrate,
     Pause,
+    TimedPause,
     refresh_geojson,
 )
 from tumble_ros.forecast.planar_state import FloatArray, StateError
@@ -609,14 +610,7 @@ def compute_update(
     StateError
         If the state is unusable.
     """
-    paused = 0.0
-
-    def timed_pause() -> None:
-        nonlocal paused
-        began = time.perf_counter()
-        pause()
-        paused += time.perf_counter() - began
-
+    timed_pause = TimedPause(pause)
     started = time.perf_counter()
     ensemble, settings = config.ensemble, config.settings
     refresh = tracker.refresh(
@@ -638,7 +632,7 @@ def compute_update(
     )
     timed_pause()
     computed_stamp = now_s()
-    refresh_time = time.perf_counter() - started - paused
+    refresh_time = time.perf_counter() - started - timed_pause.paused_s
     _add_properties(
         document,
         {
