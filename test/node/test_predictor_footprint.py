@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import pytest
 from geometry_msgs.msg import PointStamped, PolygonStamped, PoseArray, PoseStamped, TwistStamped
+from node_helpers import NS, ORIGIN, PARAMETERS, WORLD, stamp_ns_of
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import NavSatFix
 from shapely.geometry import MultiPolygon, Polygon
@@ -42,7 +43,6 @@ from tumble_ros.forecast.planar_state import VehicleState, quaternion_from_headi
 from tumble_ros.forecast.state_history import StateAtInstant, StateUnavailableError
 from tumble_ros.forecast.termination import PendingTerminations
 from tumble_ros.node.footprint_worker import FootprintUpdate, FootprintWorker, footprint_outline
-from tumble_ros.parameters import default_parameters
 from tumble_ros.physics.fall import FallModel
 
 pytestmark = pytest.mark.ros
@@ -54,14 +54,6 @@ COUNT_TOLERANCE = 2
 ENSEMBLE_SIZE = 256
 #: Members of a refresh that takes a while (about a second on two cores).
 LARGE_ENSEMBLE = 20000
-WORLD = "map"
-NS = 1_000_000_000
-PARAMETERS = default_parameters()
-ORIGIN = GeodeticOrigin(
-    float(PARAMETERS["origin.latitude_deg"]),
-    float(PARAMETERS["origin.longitude_deg"]),
-    float(PARAMETERS["origin.altitude_m"]),
-)
 GROUND_M = float(PARAMETERS["ground_altitude_m"])
 WAIT_S = 20.0
 
@@ -93,12 +85,15 @@ class Received:
     arrived_s: float = field(default_factory=time.monotonic)
 
 
+#: Topic: type, reader depth, transient local. The node's latched writers keep the last 1 (a late
+#: reader gets that one); the readers keep up to 100 unread, so that a loaded test process whose
+#: executor falls behind still sees every message (a depth of 1 overwrote unread ones).
 LIVE_TOPICS: dict[str, tuple[type, int, bool]] = {
-    "debris/iip": (PointStamped, 1, True),
-    "debris/footprint": (PolygonStamped, 1, True),
-    "debris/footprint_geojson": (String, 1, True),
-    "debris/nominal_impact": (PointStamped, 1, True),
-    "debris/impact_points": (PoseArray, 1, True),
+    "debris/iip": (PointStamped, 100, True),
+    "debris/footprint": (PolygonStamped, 100, True),
+    "debris/footprint_geojson": (String, 100, True),
+    "debris/nominal_impact": (PointStamped, 100, True),
+    "debris/impact_points": (PoseArray, 100, True),
     "debris/forecast": (String, 100, True),
 }
 
@@ -187,10 +182,6 @@ def geojson(item: Received) -> dict[str, Any]:
 
 def props(item: Received) -> dict[str, Any]:
     return geojson(item)["properties"]
-
-
-def stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * NS + int(stamp.nanosec)
 
 
 # --------------------------------------------------------------------------------------------
@@ -317,7 +308,7 @@ def test_footprints_and_iips_come_at_the_rate_and_move_with_the_vehicle(
     iips = period["debris/iip"]
     for item in iips:
         assert item.msg.header.frame_id == WORLD and item.msg.point.z == GROUND_M
-        document = by_stamp.get(stamp_ns(item.msg.header.stamp))
+        document = by_stamp.get(stamp_ns_of(item.msg.header.stamp))
         if document is not None:
             lon, lat, height = document["features"][1]["geometry"]["coordinates"]
             east, north, _ = geodetic_to_enu(lat, lon, height, ORIGIN)
@@ -449,9 +440,11 @@ def test_a_termination_during_a_refresh_is_answered_before_that_refresh_goes_out
         ).published_ns
         stamp = round(p["stamp_s"] * NS)
         polygon = live.wait_for(
-            "debris/footprint", lambda m: stamp_ns(m.header.stamp) == stamp
+            "debris/footprint", lambda m: stamp_ns_of(m.header.stamp) == stamp
         ).published_ns
-        iip = live.wait_for("debris/iip", lambda m: stamp_ns(m.header.stamp) == stamp).published_ns
+        iip = live.wait_for(
+            "debris/iip", lambda m: stamp_ns_of(m.header.stamp) == stamp
+        ).published_ns
         assert published < min(during.published_ns, polygon, iip)
     finally:
         set_parameters(probe, ensemble__size=ENSEMBLE_SIZE)

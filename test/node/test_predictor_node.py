@@ -28,45 +28,32 @@ from typing import Any
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped
+from node_helpers import (
+    BODY,
+    MODEL,
+    NS,
+    ORIGIN,
+    PARAMETERS,
+    WORLD,
+    seconds,
+    stamp_msg,
+    stamp_ns_of,
+)
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import Empty, Header
 
 from tumble_ros.cli.forecast import main as forecast_cli
-from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.planar_state import VehicleState, interpolate_states
 from tumble_ros.forecast.termination import forecast_termination
-from tumble_ros.parameters import default_parameters
-from tumble_ros.physics.fall import FallModel
 
 pytestmark = pytest.mark.ros
 
-WORLD, BODY = "map", "base_link"
 IMPACT_TOL_M = 1e-6
 ANGLE_TOL_DEG = 1e-9
 HEIGHT_TOL_M = 1e-6
 LIVE_POSITION_TOL_M = 1e-3
-NS = 1_000_000_000
-PARAMETERS = default_parameters()
-MODEL = FallModel.from_parameters(PARAMETERS)
-ORIGIN = GeodeticOrigin(
-    float(PARAMETERS["origin.latitude_deg"]),
-    float(PARAMETERS["origin.longitude_deg"]),
-    float(PARAMETERS["origin.altitude_m"]),
-)
-
-
-def seconds(stamp_ns: int) -> float:
-    """A stamp as the node reads it: sec + nanosec * 1e-9."""
-    sec, nanosec = divmod(stamp_ns, NS)
-    return sec + nanosec * 1e-9
-
-
-def stamp_msg(stamp_ns: int) -> Time:
-    sec, nanosec = divmod(stamp_ns, NS)
-    return Time(sec=sec, nanosec=nanosec)
 
 
 # --------------------------------------------------------------------------------------------
@@ -234,10 +221,6 @@ def same_point(msg_point: Any, impact: dict[str, float]) -> bool:
         and abs(msg_point.y - impact["y_m"]) < 1e-9
         and abs(msg_point.z - impact["z_m"]) < 1e-9
     )
-
-
-def stamp_ns_of(msg_stamp: Time) -> int:
-    return msg_stamp.sec * NS + msg_stamp.nanosec
 
 
 def terminate_at(probe: Any, stamp_ns: int) -> dict[str, Any]:

@@ -11,21 +11,15 @@ import math
 from typing import Any
 
 import pytest
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped
+from node_helpers import NS, stamp_msg
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 pytestmark = pytest.mark.ros
 
-NS = 1_000_000_000
 SEGMENT_NS = 100 * NS  # the state used throughout: samples at 100.0 s and 100.1 s
-
-
-def stamp_msg(stamp_ns: int) -> Time:
-    sec, nanosec = divmod(stamp_ns, NS)
-    return Time(sec=sec, nanosec=nanosec)
 
 
 def feed_state(probe: Any) -> None:

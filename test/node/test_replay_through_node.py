@@ -72,11 +72,7 @@ def _offline_forecast() -> tuple[float, np.ndarray]:
                 instant = _stamp(msg.stamp)
     assert first_pose is not None and instant is not None
     params = default_parameters()
-    origin = GeodeticOrigin(
-        float(params["origin.latitude_deg"]),
-        float(params["origin.longitude_deg"]),
-        float(params["origin.altitude_m"]),
-    )
+    origin = GeodeticOrigin.from_parameters(params)
     state = history.lookup(instant).state
     result = forecast_termination(state, FallModel.from_parameters(params), origin)
     assert result.impact_point_m is not None

@@ -14,7 +14,7 @@ import time
 from typing import Any
 
 import pytest
-from robust_helpers import (
+from node_helpers import (
     BODY,
     NS,
     WORLD,

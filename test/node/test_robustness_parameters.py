@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from node_helpers import NS, forecast_good_state, wait_log_count
 from rclpy.parameter import Parameter
-from robust_helpers import NS, forecast_good_state, wait_log_count
 
 pytestmark = pytest.mark.ros
 

@@ -14,8 +14,7 @@ import time
 from typing import Any
 
 import pytest
-from rclpy.parameter import Parameter
-from robust_helpers import (
+from node_helpers import (
     NS,
     Flight,
     assert_latched,
@@ -28,6 +27,7 @@ from robust_helpers import (
     terminate_once_received,
     uses_poses,
 )
+from rclpy.parameter import Parameter
 from std_msgs.msg import Empty, Header
 
 from tumble_ros.forecast.validity import FLAT_EARTH_MAX_DOWNRANGE_M

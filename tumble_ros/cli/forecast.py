@@ -374,11 +374,7 @@ def _forecast_debris(
     impacts = debris.impacts
     footprint = debris.footprint
     if args.geojson is not None:
-        origin = GeodeticOrigin(
-            number(params, "origin.latitude_deg"),
-            number(params, "origin.longitude_deg"),
-            number(params, "origin.altitude_m"),
-        )
+        origin = GeodeticOrigin.from_parameters(params)
         document = footprint_geojson(
             origin,
             footprint.polygon,

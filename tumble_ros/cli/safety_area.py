@@ -334,11 +334,7 @@ def run(argv: Sequence[str] | None) -> int:
     progress.close()
 
     summary = sa.summarize(result)
-    origin = GeodeticOrigin(
-        number(params, "origin.latitude_deg"),
-        number(params, "origin.longitude_deg"),
-        number(params, "origin.altitude_m"),
-    )
+    origin = GeodeticOrigin.from_parameters(params)
     options = sa.GeoJsonOptions(
         origin=origin,
         ground_up_m=number(params, "ground_altitude_m"),

@@ -8,7 +8,9 @@ x east, y north, z up along the ellipsoid normal there. The conversions are the 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pymap3d
@@ -59,6 +61,15 @@ class GeodeticOrigin:
             raise ValueError(
                 f"origin longitude_deg must be in [-180, 180], got {self.longitude_deg}"
             )
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> GeodeticOrigin:
+        """From the ``origin.*`` parameters."""
+        return cls(
+            params["origin.latitude_deg"],
+            params["origin.longitude_deg"],
+            params["origin.altitude_m"],
+        )
 
 
 def _finite_arrays(names: tuple[str, str, str], values: tuple[ArrayLike, ...]) -> list[FloatArray]:

@@ -96,6 +96,11 @@ class EnsembleFootprint:
         """The nominal body's impact point (member 0), or None without an impact."""
         return self.impacts.impact_enu_m[0].copy() if self.impacts.impacted[0] else None
 
+    @property
+    def iip_fall_time_s(self) -> float | None:
+        """The nominal body's fall time, s, or None without an impact."""
+        return float(self.impacts.fall_time_s[0]) if self.impacts.impacted[0] else None
+
 
 def ensemble_footprint(
     model: FallModel,

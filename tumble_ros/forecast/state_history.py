@@ -31,8 +31,9 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -389,45 +390,17 @@ class StateHistory:
                 f"no twist within state.max_age_s = {self._max_age_s:g} s of it (nearest "
                 f"{abs(nearest.stamp_s - pose.stamp_s):.3f} s away): not paired"
             )
-        entries = self._entries
-        index = bisect.bisect_left(entries, pose.stamp_s, key=_entry_stamp)
-        if index < len(entries) and entries[index].stamp_s == pose.stamp_s:
-            entries[index] = entry
-            notes.append("same stamp as a pose held: replaces it")
-        elif index == len(entries):
-            entries.append(entry)  # the usual case; a full deque drops its oldest
-        else:
-            notes.append(
-                f"out of order ({entries[-1].stamp_s - pose.stamp_s:.3f} s older than the newest "
-                "pose): sorted in"
-            )
-            if len(entries) == entries.maxlen:
-                entries.popleft()
-                index -= 1
-            if index >= 0:
-                entries.insert(index, entry)
+        note = _insert_sorted(self._entries, entry, pose.stamp_s, _entry_stamp, "pose")
+        if note is not None:
+            notes.append(note)
         self._trim()
         return notes
 
     def _insert_twist(self, twist: TwistSample) -> list[str]:
         notes = []
-        twists = self._twists
-        index = bisect.bisect_left(twists, twist.stamp_s, key=_twist_stamp)
-        if index < len(twists) and twists[index].stamp_s == twist.stamp_s:
-            twists[index] = twist
-            notes.append("same stamp as a twist held: replaces it")
-        elif index == len(twists):
-            twists.append(twist)
-        else:
-            notes.append(
-                f"out of order ({twists[-1].stamp_s - twist.stamp_s:.3f} s older than the newest "
-                "twist): sorted in"
-            )
-            if len(twists) == twists.maxlen:
-                twists.popleft()
-                index -= 1
-            if index >= 0:
-                twists.insert(index, twist)
+        note = _insert_sorted(self._twists, twist, twist.stamp_s, _twist_stamp, "twist")
+        if note is not None:
+            notes.append(note)
         # Re-pair the poses this twist is nearer to. Only those within max_age_s of it can be
         # affected; walk back from the newest until past that range.
         limit = self._max_age_s
@@ -614,6 +587,33 @@ def _entry_stamp(entry: _Entry) -> float:
 
 def _twist_stamp(twist: TwistSample) -> float:
     return twist.stamp_s
+
+
+_Held = TypeVar("_Held", "_Entry", TwistSample)
+
+
+def _insert_sorted(
+    held: deque[_Held], item: _Held, stamp_s: float, key: Callable[[_Held], float], kind: str
+) -> str | None:
+    """Put ``item`` in time order into ``held`` (a bounded deque sorted by ``key``).
+
+    Returns what was unusual (a stamp held already: replaced; older than the newest: sorted in,
+    a full deque dropping its oldest) for a note, or None for the usual append at the end.
+    """
+    index = bisect.bisect_left(held, stamp_s, key=key)
+    if index < len(held) and key(held[index]) == stamp_s:
+        held[index] = item
+        return f"same stamp as a {kind} held: replaces it"
+    if index == len(held):
+        held.append(item)  # the usual case; a full deque drops its oldest
+        return None
+    note = f"out of order ({key(held[-1]) - stamp_s:.3f} s older than the newest {kind}): sorted in"
+    if len(held) == held.maxlen:
+        held.popleft()
+        index -= 1
+    if index >= 0:
+        held.insert(index, item)
+    return note
 
 
 def _nearest_paired(entries: deque[_Entry], indices: range) -> _Entry | None:

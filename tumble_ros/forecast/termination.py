@@ -459,7 +459,8 @@ def record_status(forecast: FallForecast) -> tuple[RecordStatus, str | None]:
     return "error", f"{forecast.status}: {forecast.reason or 'no reason given'}"
 
 
-def _finite_or_none(value: float | None) -> float | None:
+def finite_or_none(value: float | None) -> float | None:
+    """A number for a JSON record: a float, or None (null) for None, NaN or infinity."""
     if value is None:
         return None
     number = float(value)
@@ -467,7 +468,7 @@ def _finite_or_none(value: float | None) -> float | None:
 
 
 def _vector(values: Any) -> list[float | None]:
-    return [_finite_or_none(v) for v in np.asarray(values, dtype=np.float64).tolist()]
+    return [finite_or_none(v) for v in np.asarray(values, dtype=np.float64).tolist()]
 
 
 @dataclass(frozen=True)
@@ -545,7 +546,7 @@ def termination_record(
         "status": status,
         "reason": reason,
         "source": source,
-        "termination_stamp_s": _finite_or_none(termination_stamp_s),
+        "termination_stamp_s": finite_or_none(termination_stamp_s),
         "termination_stamp_ns": int(termination_stamp_ns),
         "coalesced_into": coalesced_into,
         "frame_id": context.world_frame,
@@ -566,7 +567,7 @@ def termination_record(
         "fall_modes": None,
         "solve_time_s": None,
         "ensemble_solve_time_s": None,
-        "latency_s": _finite_or_none(latency_s),
+        "latency_s": finite_or_none(latency_s),
         "warnings": [str(w) for w in warnings],
     }
     if lookup is not None:
@@ -576,7 +577,7 @@ def termination_record(
             "pose_stamps_s": list(lookup.pose_stamps_s),
             "twist_stamps_s": list(lookup.twist_stamps_s),
             "twist_frame": "body" if lookup.twist_in_body_frame else "world",
-            "age_s": _finite_or_none(lookup.age_s),
+            "age_s": finite_or_none(lookup.age_s),
             "position_m": _vector(state.position_m),
             "velocity_m_s": _vector(state.velocity_m_s),
             "orientation_xyzw": _vector(state.orientation_xyzw),
@@ -585,16 +586,16 @@ def termination_record(
     if result is not None:
         initial, planar, forecast = result.initial_state, result.planar, result.forecast
         record["initial_conditions"] = {
-            "alpha0_deg": _finite_or_none(math.degrees(initial.alpha0_rad)),
-            "alphadot0_deg_s": _finite_or_none(math.degrees(initial.alphadot0_rad_s)),
-            "speed_m_s": _finite_or_none(initial.speed_m_s),
-            "gamma0_deg": _finite_or_none(math.degrees(initial.gamma0_rad)),
-            "x0_m": _finite_or_none(initial.x0_m),
-            "z0_m": _finite_or_none(initial.z0_m),
-            "heading_deg": _finite_or_none(math.degrees(planar.heading_rad)),
+            "alpha0_deg": finite_or_none(math.degrees(initial.alpha0_rad)),
+            "alphadot0_deg_s": finite_or_none(math.degrees(initial.alphadot0_rad_s)),
+            "speed_m_s": finite_or_none(initial.speed_m_s),
+            "gamma0_deg": finite_or_none(math.degrees(initial.gamma0_rad)),
+            "x0_m": finite_or_none(initial.x0_m),
+            "z0_m": finite_or_none(initial.z0_m),
+            "heading_deg": finite_or_none(math.degrees(planar.heading_rad)),
             "plane_source": planar.plane_source,
-            "pitch_rate_deg_s": _finite_or_none(math.degrees(planar.pitch_rate_rad_s)),
-            "out_of_plane_deg": _finite_or_none(math.degrees(planar.out_of_plane_rad)),
+            "pitch_rate_deg_s": finite_or_none(math.degrees(planar.pitch_rate_rad_s)),
+            "out_of_plane_deg": finite_or_none(math.degrees(planar.out_of_plane_rad)),
             "speed_floor_applied": result.speed_floor_applied,
         }
         record["model"] = forecast.model
@@ -604,28 +605,28 @@ def termination_record(
         record["members_failed"] = result.members_failed
         if result.impact_spread is not None:
             record["impact_spread"] = {
-                key: value if key == "members_landed" else _finite_or_none(value)
+                key: value if key == "members_landed" else finite_or_none(value)
                 for key, value in result.impact_spread.items()
             }
         if result.fall_modes is not None:
             record["fall_modes"] = dict(result.fall_modes)
-        record["solve_time_s"] = _finite_or_none(forecast.solve_time_s)
-        record["ensemble_solve_time_s"] = _finite_or_none(result.ensemble_solve_time_s)
+        record["solve_time_s"] = finite_or_none(forecast.solve_time_s)
+        record["ensemble_solve_time_s"] = finite_or_none(result.ensemble_solve_time_s)
         record["fall_mode"] = forecast.mode if forecast.steps > 0 else None
-        record["period_s"] = _finite_or_none(forecast.period_s)
-        record["fall_time_s"] = _finite_or_none(forecast.fall_time_s)
+        record["period_s"] = finite_or_none(forecast.period_s)
+        record["fall_time_s"] = finite_or_none(forecast.fall_time_s)
         if result.impact_point_m is not None and result.impact_geodetic is not None:
             point, geodetic = result.impact_point_m, result.impact_geodetic
             record["nominal_impact"] = {
                 "x_m": float(point[0]),
                 "y_m": float(point[1]),
                 "z_m": float(point[2]),
-                "downrange_m": _finite_or_none(forecast.impact_x_m),
+                "downrange_m": finite_or_none(forecast.impact_x_m),
                 "latitude_deg": geodetic.latitude_deg,
                 "longitude_deg": geodetic.longitude_deg,
                 "altitude_m": geodetic.altitude_m,
-                "stamp_s": _finite_or_none(result.impact_stamp_s),
-                "speed_m_s": _finite_or_none(forecast.impact_speed_m_s),
+                "stamp_s": finite_or_none(result.impact_stamp_s),
+                "speed_m_s": finite_or_none(forecast.impact_speed_m_s),
             }
     return record
 

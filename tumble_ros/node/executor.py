@@ -49,8 +49,6 @@ class PredictorExecutor(MultiThreadedExecutor):
         super().__init__(num_threads, context=context)
         self._queued: set[Any] = set()
         self._task_started = threading.Condition()
-        #: Times a task came back before its pool thread started it (for tests and benches).
-        self.requeues_avoided = 0
 
     def _start(self, handler: Callable[[], None]) -> None:
         """Run in a pool thread: say the task started, then run it."""
@@ -78,7 +76,6 @@ class PredictorExecutor(MultiThreadedExecutor):
         with self._task_started:
             if handler in self._queued:
                 # Submitted already, not started yet: let a pool thread take it.
-                self.requeues_avoided += 1
                 self._task_started.wait(QUEUED_WAIT_S)
                 return
             self._queued.add(handler)

@@ -36,11 +36,10 @@ from __future__ import annotations
 
 import math
 import os
-import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import Future
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -64,7 +63,7 @@ from tumble_ros.forecast.live_footprint import (
 )
 from tumble_ros.forecast.planar_state import FloatArray, StateError
 from tumble_ros.forecast.state_history import StateAtInstant, StateUnavailableError
-from tumble_ros.forecast.termination import EnsembleSpec, parameters_hash
+from tumble_ros.forecast.termination import EnsembleSpec, finite_or_none, parameters_hash
 from tumble_ros.physics.fall import FallModel
 
 #: The shortest rolling window, s: ``footprint.window_s = 0`` means the current state's own
@@ -127,14 +126,13 @@ class KernelThread:
     """
 
     def __init__(self, kernel_threads: int, niceness: int) -> None:
-        self._kernel_threads = kernel_threads
-        self._niceness = niceness
-        self._jobs: queue.SimpleQueue[
-            tuple[Future[EnsembleImpacts], FallModel, EnsembleMembers] | None
-        ] = queue.SimpleQueue()
-        self._thread = threading.Thread(target=self._run, name="footprint-kernels", daemon=True)
-        self._started = False
-        self._start_lock = threading.Lock()
+        # One worker, started at the first job, set up once by the initializer.
+        self._pool = ThreadPoolExecutor(
+            max_workers=1,
+            thread_name_prefix="footprint-kernels",
+            initializer=_set_up_kernel_thread,
+            initargs=(kernel_threads, niceness),
+        )
 
     def integrate(self, model: FallModel, members: EnsembleMembers) -> EnsembleImpacts:
         """`~tumble_ros.forecast.ensemble.integrate_ensemble` on this thread; waits for it.
@@ -144,27 +142,16 @@ class KernelThread:
         Exception
             Whatever the integration raised.
         """
-        with self._start_lock:
-            if not self._started:
-                self._thread.start()
-                self._started = True
-        done: Future[EnsembleImpacts] = Future()
-        self._jobs.put((done, model, members))
-        return done.result()
+        return self._pool.submit(integrate_ensemble, model, members).result()
 
     def stop(self) -> None:
         """Let the thread end after the job in progress."""
-        self._jobs.put(None)
+        self._pool.shutdown(wait=False)
 
-    def _run(self) -> None:
-        lower_priority(self._niceness)
-        numba.set_num_threads(self._kernel_threads)  # for this thread's kernel launches only
-        while (job := self._jobs.get()) is not None:
-            done, model, members = job
-            try:
-                done.set_result(integrate_ensemble(model, members))
-            except BaseException as exc:  # handed to the waiting refresh
-                done.set_exception(exc)
+
+def _set_up_kernel_thread(kernel_threads: int, niceness: int) -> None:
+    lower_priority(niceness)
+    numba.set_num_threads(kernel_threads)  # for this thread's kernel launches only
 
 
 class ParameterSet(Protocol):
@@ -255,12 +242,6 @@ def footprint_outline(footprint: Footprint | None) -> FloatArray:
     return np.asarray(ring.coords, dtype=np.float64)[:-1, :2]
 
 
-def _finite_or_none(value: float | None) -> float | None:
-    if value is None or not math.isfinite(float(value)):
-        return None
-    return float(value)
-
-
 @dataclass(frozen=True, eq=False)
 class FootprintUpdate:
     """One refresh, ready to publish.
@@ -309,8 +290,7 @@ class FootprintUpdate:
     @property
     def iip_fall_time_s(self) -> float | None:
         """The nominal body's fall time, s; None without an impact."""
-        impacts = self.refresh.current.impacts
-        return float(impacts.fall_time_s[0]) if bool(impacts.impacted[0]) else None
+        return self.refresh.current.iip_fall_time_s
 
 
 @dataclass(frozen=True)
@@ -624,8 +604,7 @@ def compute_update(
         integrate=integrate,
         pause=timed_pause,
     )
-    impacts = refresh.current.impacts
-    iip_fall_time = float(impacts.fall_time_s[0]) if bool(impacts.impacted[0]) else None
+    iip_fall_time = refresh.current.iip_fall_time_s
     timed_pause()
     document = refresh_geojson(
         refresh, config.origin, config.model.settings.kind, settings, config.ground_altitude_m
@@ -641,10 +620,10 @@ def compute_update(
             "refresh_computed_s": computed_stamp,
             "refresh_time_s": refresh_time,
             "state_method": lookup.method,
-            "iip_fall_time_s": _finite_or_none(iip_fall_time),
+            "iip_fall_time_s": finite_or_none(iip_fall_time),
             "iip_impact_stamp_s": None
             if iip_fall_time is None
-            else _finite_or_none(lookup.stamp_s + iip_fall_time),
+            else finite_or_none(lookup.stamp_s + iip_fall_time),
             "footprint_parts": _parts(refresh.rolling),
         },
     )

@@ -172,11 +172,7 @@ class PredictorConfig:
         try:
             model = FallModel.from_parameters(values)
             Dispersions.from_parameters(values)  # checks the debris classes against their weights
-            origin = GeodeticOrigin(
-                number(values, "origin.latitude_deg"),
-                number(values, "origin.longitude_deg"),
-                number(values, "origin.altitude_m"),
-            )
+            origin = GeodeticOrigin.from_parameters(values)
         except ParameterError:
             raise
         except (ValueError, OSError, KeyError) as exc:

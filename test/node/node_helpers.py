@@ -1,5 +1,6 @@
-"""Helpers of the robustness tests over DDS (test_robustness_*.py): a flight to feed, the forecast
-it should get, stamped terminations, and the checks that follow every bad input.
+"""Helpers of the node tests over DDS: stamps, the shipped parameters and model, and for the
+robustness tests (test_robustness_*.py) a flight to feed, the forecast it should get, stamped
+terminations, and the checks that follow every bad input.
 
 Not a test module and no fixtures: the fixtures are test/node/conftest.py's ``predictor`` and
 ``probe``. Every wait is bounded (the probe's waits fail the test on timeout).
@@ -20,7 +21,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from std_msgs.msg import Header
 
@@ -31,6 +31,7 @@ from tumble_ros.forecast.planar_state import (
     quaternion_from_heading_pitch,
 )
 from tumble_ros.forecast.termination import forecast_termination
+from tumble_ros.node import conversions
 from tumble_ros.parameters import default_parameters
 from tumble_ros.physics.fall import FallModel
 
@@ -39,22 +40,14 @@ WORLD, BODY = "map", "base_link"
 IMPACT_TOL_M = 1e-6
 PARAMETERS = default_parameters()
 MODEL = FallModel.from_parameters(PARAMETERS)
-ORIGIN = GeodeticOrigin(
-    float(PARAMETERS["origin.latitude_deg"]),
-    float(PARAMETERS["origin.longitude_deg"]),
-    float(PARAMETERS["origin.altitude_m"]),
-)
+ORIGIN = GeodeticOrigin.from_parameters(PARAMETERS)
 
 
-def stamp_msg(stamp_ns: int) -> Time:
-    sec, nanosec = divmod(stamp_ns, NS)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def seconds(stamp_ns: int) -> float:
-    """A stamp as the node reads it: sec + nanosec * 1e-9."""
-    sec, nanosec = divmod(stamp_ns, NS)
-    return sec + nanosec * 1e-9
+#: Stamps as the node converts them (tumble_ros.node.conversions): integer ns to a message's
+#: stamp, a message's stamp to integer ns, integer ns to the float seconds the node computes with.
+stamp_msg = conversions.nanoseconds_to_time
+stamp_ns_of = conversions.time_to_nanoseconds
+seconds = conversions.nanoseconds_to_seconds
 
 
 @dataclass(frozen=True)
