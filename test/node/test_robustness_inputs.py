@@ -22,10 +22,12 @@ from node_helpers import (
     assert_impact,
     assert_latched,
     forecast_good_state,
+    latest_diagnostic,
     rejected_count,
     seconds,
     terminate_at,
     terminate_once_received,
+    until,
     uses_poses,
     wait_diagnostic_since,
     wait_log_count,
@@ -319,10 +321,17 @@ def test_rejections_are_rate_limited_in_the_log(probe: Any, predictor: Any) -> N
 
 
 def _out_of_order(probe: Any, flight: Flight) -> None:
-    # Only the poses out of order: pose and twist come on two readers, whose callbacks may run
-    # in either order, and the diagnostics keep only the last note.
+    # Only the poses out of order, and only once the node holds the twists: pose and twist come
+    # on two readers, whose waiting samples the executor may take poses first, and a pose with no
+    # twist near it is noted too ("no twist within ..."), ahead of "out of order" in the note.
+    twists = int(latest_diagnostic(probe)["twists_received"])
     for offset in (0, 1, 2):
         probe.twist_pub.publish(flight.twist(flight.t0_ns + offset * NS // 10))
+    until(
+        lambda: int(latest_diagnostic(probe)["twists_received"]) >= twists + 3,
+        10.0,
+        "the node to take the three twists",
+    )
     for offset in (0, 2, 1):
         probe.pose_pub.publish(flight.pose(flight.t0_ns + offset * NS // 10))
 
