@@ -18,8 +18,16 @@ points' p95 at most `TARGET_ENSEMBLE_P95_MS`. Prints median, p95, p99 and max of
 runs, the footprint refreshes and skipped ticks meanwhile, and whether the targets are met.
 Nothing is asserted.
 
+With ``--console`` a third run follows: the same footprint with the Foxglove console on (a free
+port of the loopback) and a client connected and subscribed to every channel, reading all it is
+sent (test/console/foxglove_client.py, on a thread of this process). Its target: the nominal
+impact's p95 at most `TARGET_CONSOLE_OVER_MS` over the run before it (the same footprint, the
+console off), in the same invocation. The console's work (serialising, sending) is on the
+console's thread of the node's process; the termination path only enqueues.
+
     source scripts/setup_env.sh
     python bench/bench_node.py --footprint-size 10000      # 200 terminations per run
+    python bench/bench_node.py --console                   # and with a console client
     python bench/bench_node.py --source stamped --count 500
     python bench/bench_node.py --no-baseline --footprint-rate 0   # the terminations alone
 
@@ -34,11 +42,13 @@ import argparse
 import json
 import math
 import random
+import socket
 import statistics
 import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from predictor_process import (
@@ -52,7 +62,52 @@ from probe_qos import reliable_qos
 TARGET_P95_MS = 10.0
 TARGET_OVER_BASELINE_MS = 3.0
 TARGET_ENSEMBLE_P95_MS = 100.0
+TARGET_CONSOLE_OVER_MS = 1.0
 WAIT_S = 10.0
+#: The Foxglove client of the tests (standard library only), reused here.
+_CONSOLE_CLIENT_DIR = Path(__file__).resolve().parents[1] / "test" / "console"
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as holder:
+        holder.bind(("127.0.0.1", 0))
+        return int(holder.getsockname()[1])
+
+
+class ConsoleReader:
+    """A Foxglove client subscribed to every channel of the console at ``port``, reading (and
+    counting) everything on a thread of its own, as the app would."""
+
+    def __init__(self, port: int) -> None:
+        sys.path.insert(0, str(_CONSOLE_CLIENT_DIR))
+        from foxglove_client import FoxgloveClient
+
+        from tumble_ros.console import schemas
+
+        self._client = FoxgloveClient.connect("127.0.0.1", port)
+        self._client.wait_for_channels(set(schemas.TOPICS), WAIT_S)
+        self._client.subscribe(list(schemas.TOPICS))
+        self.received: dict[str, int] = {}
+        self.received_bytes = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._client.pump(0.1)
+            except (ConnectionError, OSError):
+                return
+            while self._client.messages:
+                message = self._client.messages.popleft()
+                self.received[message.topic] = self.received.get(message.topic, 0) + 1
+                self.received_bytes += len(message.payload)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self._client.close()
 
 
 def _percentile(sorted_values: list[float], fraction: float) -> float:
@@ -68,6 +123,9 @@ class Run:
     label: str
     footprint_rate_hz: float
     footprint_size: int
+    console: bool = False
+    console_received: dict[str, int] = field(default_factory=dict)
+    console_bytes: int = 0
     nominal_ms: list[float] = field(default_factory=list)
     ensemble_ms: list[float] = field(default_factory=list)
     ensemble_sizes: set[int] = field(default_factory=set)
@@ -102,6 +160,14 @@ class Run:
             )
         else:
             print("  footprint        off")
+        if self.console:
+            print(
+                f"  console          a client read {sum(self.console_received.values())} "
+                f"messages ({self.console_bytes / 1e6:.1f} MB) during the run: "
+                + ", ".join(f"{t} {n}" for t, n in sorted(self.console_received.items()))
+                + f"; dropped {self.diagnostics.get('console_dropped', '?')}, failed "
+                f"{self.diagnostics.get('console_failed', '?')}"
+            )
         for name, values in (
             ("debris/nominal_impact", nominal),
             (
@@ -124,8 +190,11 @@ class Run:
             )
 
 
-def measure(args: argparse.Namespace, label: str, rate_hz: float, size: int) -> Run | None:
-    """Start a predictor with the footprint at ``rate_hz`` and ``size``; time the terminations."""
+def measure(
+    args: argparse.Namespace, label: str, rate_hz: float, size: int, console: bool = False
+) -> Run | None:
+    """Start a predictor with the footprint at ``rate_hz`` and ``size`` (and with ``console``
+    the Foxglove console, a client reading it); time the terminations."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import (
@@ -140,8 +209,11 @@ def measure(args: argparse.Namespace, label: str, rate_hz: float, size: int) -> 
     from rclpy.node import Node
     from std_msgs.msg import Empty, Header, String
 
-    run = Run(label, rate_hz, size)
+    run = Run(label, rate_hz, size, console)
+    port = _free_port() if console else 0
     command = predictor_command(
+        "-p",
+        f"console.port:={port}",
         "-p",
         f"footprint.rate_hz:={rate_hz!r}",
         "-p",
@@ -241,6 +313,7 @@ def measure(args: argparse.Namespace, label: str, rate_hz: float, size: int) -> 
 
     streamer: threading.Thread | None = None
     streaming = threading.Event()
+    reader: ConsoleReader | None = None
     try:
         spinner.start()
         publishers = (pose_pub, twist_pub, empty_pub, stamped_pub)
@@ -264,6 +337,8 @@ def measure(args: argparse.Namespace, label: str, rate_hz: float, size: int) -> 
         streamer = threading.Thread(target=stream, daemon=True)
         streamer.start()
         time.sleep(0.5)  # let the state history fill (the bench may sleep; tests may not)
+        if console:
+            reader = ConsoleReader(port)
 
         if rate_hz > 0.0:
             # The refresh must be running during the terminations, not merely configured.
@@ -309,10 +384,14 @@ def measure(args: argparse.Namespace, label: str, rate_hz: float, size: int) -> 
         with arrived:
             run.refreshes = len(footprints) - footprints_before
         run.measured_s = time.perf_counter() - measuring_started
+        if reader is not None:
+            run.console_received, run.console_bytes = dict(reader.received), reader.received_bytes
         time.sleep(1.1)  # one more status, with the counts of the whole run
         return run
     finally:
         streaming.set()
+        if reader is not None:
+            reader.close()
         if streamer is not None:
             streamer.join(timeout=2.0)
         executor.shutdown(timeout_sec=2.0)
@@ -350,6 +429,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--no-baseline", action="store_true", help="skip the run with the footprint off"
+    )
+    parser.add_argument(
+        "--console",
+        action="store_true",
+        help="add a run with the Foxglove console on and a client reading it",
     )
     parser.add_argument(
         "--attach",
@@ -393,6 +477,24 @@ def main(argv: list[str] | None = None) -> int:
             f"  nominal p95 over the footprint-off run: {over:+.2f} ms "
             f"(target <= {TARGET_OVER_BASELINE_MS:g} ms; ratio "
             f"{loaded.nominal_p95 / runs[0].nominal_p95:.2f})"
+        )
+    if args.console:
+        with_console = measure(
+            args,
+            f"footprint on ({args.footprint_size} members), console on with a client",
+            args.footprint_rate,
+            args.footprint_size,
+            console=True,
+        )
+        if with_console is None:
+            return 1
+        with_console.report()
+        over = with_console.nominal_p95 - loaded.nominal_p95
+        within = within and over <= TARGET_CONSOLE_OVER_MS
+        print(
+            f"  nominal p95 with the console over without it: {over:+.2f} ms "
+            f"(target <= {TARGET_CONSOLE_OVER_MS:g} ms; {with_console.nominal_p95:.2f} against "
+            f"{loaded.nominal_p95:.2f} ms)"
         )
     print(f"  within targets   {'yes' if within else 'NO'}")
     return 0
