@@ -26,6 +26,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
+from tumble_ros.forecast.data_files import DataFileError, resolve_data_file
 from tumble_ros.forecast.local_plane import LocalPlane, ground_ecef
 
 Area: TypeAlias = Polygon | MultiPolygon
@@ -72,6 +73,26 @@ def read_json(path: str | Path, what: str) -> Any:
         raise AreaFileError(
             f"{what} {path} is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
         ) from None
+
+
+def read_area_file(path: str | Path, what: str) -> tuple[Any, Path]:
+    """The parsed JSON of the area file a parameter names, and where it was found.
+
+    A bare name is a shipped file (`tumble_ros.forecast.data_files.resolve_data_file`).
+
+    Raises
+    ------
+    AreaFileError
+        One line naming the file (``what`` says what it is): no path given, no such file, not
+        readable, not JSON.
+    """
+    try:
+        resolved = resolve_data_file(str(path), what)
+    except DataFileError as exc:
+        raise AreaFileError(str(exc)) from None
+    if resolved is None:
+        raise AreaFileError(f"{what}: no path given")
+    return read_json(resolved, what), resolved
 
 
 def _is_number(value: Any) -> bool:

@@ -45,9 +45,8 @@ from tumble_ros.forecast.area_features import (
     AreaFileError,
     GroundAreas,
     area_features,
-    read_json,
+    read_area_file,
 )
-from tumble_ros.forecast.data_files import DataFileError, resolve_data_file
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.local_plane import LocalPlane
 
@@ -180,13 +179,7 @@ def load_limits(path: str | Path) -> LimitSet:
         If the file is missing, is not JSON, or fails `limits_from_geojson`.
     """
     try:
-        resolved = resolve_data_file(str(path), "limits file")
-    except DataFileError as exc:
-        raise LimitsError(str(exc)) from None
-    if resolved is None:
-        raise LimitsError("limits file: no path given")
-    try:
-        document = read_json(resolved, "limits file")
+        document, resolved = read_area_file(path, "limits file")
     except AreaFileError as exc:
         raise LimitsError(str(exc)) from None
     return limits_from_geojson(document, str(resolved))

@@ -1,10 +1,18 @@
 """Robust centre and covariance of a 2-D impact cloud, which a few gross outliers do not move.
 
-`robust_location_scatter` is a deterministic reweighted minimum covariance determinant (MCD)
-estimate: the footprint's density score (`tumble_ros.forecast.density_score`) whitens the
-training impacts with it. The small 2x2 helpers (mean and covariance, Mahalanobis distances,
-the smaller eigenvalue) and the normal-consistency factor of a trimmed covariance are shared
-with the density score. No ROS imports.
+Two estimators, for two uses:
+
+- `robust_location_scatter`, a deterministic reweighted minimum covariance determinant (MCD)
+  estimate: the footprint's density score (`tumble_ros.forecast.density_score`) whitens the
+  training impacts with it, and its threshold depends on it;
+- `robust_scatter`, a median/MAD start refined by two hard-rejection steps at the 97.5 %
+  chi-square distance (compiled): the shape and size of the casualty expectation's smoothing
+  kernels (`tumble_ros.forecast.biweight_kernels`), a smoothing scale for which a cheaper
+  estimate does.
+
+Both scale a trimmed covariance to be consistent at the normal (Croux & Haesbroeck 1999,
+`consistency_factor`). The small 2x2 helpers (mean and covariance, Mahalanobis distances, the
+smaller eigenvalue) are shared with the density score. No ROS imports.
 """
 
 from __future__ import annotations
@@ -12,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from tumble_ros.forecast.planar_state import FloatArray
@@ -19,6 +28,11 @@ from tumble_ros.forecast.planar_state import FloatArray
 RANK_RTOL = 1e-12
 """A 2x2 covariance whose smaller eigenvalue is below this times its trace is singular."""
 
+#: The scatter of `robust_scatter` is never taken below this, m (1 sigma): a cloud with no
+#: spread gets a kernel of a few metres, and the estimate is the plain mean over the members.
+MIN_SCATTER_M = 1.0
+
+_MAD_TO_SIGMA = 1.4826
 _REWEIGHT_QUANTILE = 0.975
 # The MCD search: C-steps on a subsample of about this many points, a few from each start, then
 # from the best until the determinant stops shrinking (it takes a few).
@@ -136,7 +150,7 @@ def robust_location_scatter(points_enu: ArrayLike) -> tuple[FloatArray, FloatArr
     sample = points[:: max(1, count // _MCD_SAMPLE)]
     sample_half = min(sample.shape[0], (sample.shape[0] + 3) // 2)
     median = np.median(sample, axis=0)
-    mad = 1.4826 * np.median(np.abs(sample - median), axis=0)
+    mad = _MAD_TO_SIGMA * np.median(np.abs(sample - median), axis=0)
     spread = np.where(mad > 0.0, mad, np.sqrt(np.diag(classical_cov)))
     # Starts: the half nearest the median (MAD-scaled), and the halves whose projections on the
     # classical principal axis are nearest its quartiles: between two clusters the median sits
@@ -179,3 +193,105 @@ def robust_location_scatter(points_enu: ArrayLike) -> tuple[FloatArray, FloatArr
         if _is_positive_definite(reweighted, scale):
             return reweighted_centre, reweighted
     return centre, cov
+
+
+# `robust_scatter`: the rejection's chi-square(2) quantile and its consistency factor.
+_REJECTION_QUANTILE = 0.975
+_REJECTION_STEPS = 2
+_REJECTION_CUTOFF = chi2_2_ppf(_REJECTION_QUANTILE)
+_REJECTION_CONSISTENCY = consistency_factor(_REJECTION_QUANTILE)
+# The scatter sets a smoothing scale, not a result: at most this many points (an even stride
+# through members drawn independently) estimate it to about 3 %.
+_SCATTER_SAMPLE = 1000
+
+
+@njit(cache=True, nogil=True)
+def _rejection_scatter(x: np.ndarray, y: np.ndarray, cutoff: float, consistency: float) -> tuple:
+    """Centre and covariance (cx, cy, sxx, sxy, syy) of finite points (n >= 3): median and MAD,
+    then hard-rejection steps; see `robust_scatter`."""
+    n = x.size
+    cx = np.median(x)
+    cy = np.median(y)
+    sx = np.median(np.abs(x - cx)) * _MAD_TO_SIGMA
+    sy = np.median(np.abs(y - cy)) * _MAD_TO_SIGMA
+    floor = MIN_SCATTER_M * MIN_SCATTER_M
+    sxx = sx * sx + floor
+    syy = sy * sy + floor
+    sxy = 0.0
+    for _ in range(_REJECTION_STEPS):
+        determinant = sxx * syy - sxy * sxy
+        a = syy / determinant
+        b = -sxy / determinant
+        c = sxx / determinant
+        count = 0
+        mx = 0.0
+        my = 0.0
+        for i in range(n):
+            dx = x[i] - cx
+            dy = y[i] - cy
+            if a * dx * dx + 2.0 * b * dx * dy + c * dy * dy <= cutoff:
+                count += 1
+                mx += x[i]
+                my += y[i]
+        if count < 3:
+            break
+        mx /= count
+        my /= count
+        qxx = 0.0
+        qxy = 0.0
+        qyy = 0.0
+        for i in range(n):
+            dx = x[i] - cx
+            dy = y[i] - cy
+            if a * dx * dx + 2.0 * b * dx * dy + c * dy * dy <= cutoff:
+                ex = x[i] - mx
+                ey = y[i] - my
+                qxx += ex * ex
+                qxy += ex * ey
+                qyy += ey * ey
+        scale = consistency / (count - 1)
+        cx = mx
+        cy = my
+        sxx = qxx * scale + floor
+        sxy = qxy * scale
+        syy = qyy * scale + floor
+    return cx, cy, sxx, sxy, syy
+
+
+def robust_scatter(points_xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Robust centre and covariance of a 2-D cloud, for the kernel's shape and size.
+
+    Start: the coordinate-wise median and the scaled MAD per axis (of at most 1000 points, an
+    even stride through the cloud). Then, twice, the mean and covariance of the points within
+    the 97.5 % chi-square Mahalanobis distance, scaled by q / F_chi2_4(c_q) to be consistent at
+    the normal (Croux & Haesbroeck 1999). A floor of `MIN_SCATTER_M` squared is added to the
+    diagonal.
+
+    Parameters
+    ----------
+    points_xy : array_like, shape (n, 2)
+        Finite points, m (with fewer than 3 the centre is their median, or 0 for none, and the
+        covariance the floor).
+
+    Returns
+    -------
+    centre : numpy.ndarray, shape (2,)
+        m.
+    cov : numpy.ndarray, shape (2, 2)
+        m^2, positive definite.
+    """
+    points = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    if points.shape[0] > _SCATTER_SAMPLE:
+        points = points[:: -(-points.shape[0] // _SCATTER_SAMPLE)]
+    floor = MIN_SCATTER_M**2 * np.eye(2)
+    if points.shape[0] == 0:
+        return np.zeros(2), floor
+    if points.shape[0] < 3:
+        return np.median(points, axis=0), floor
+    cx, cy, sxx, sxy, syy = _rejection_scatter(
+        np.ascontiguousarray(points[:, 0]),
+        np.ascontiguousarray(points[:, 1]),
+        _REJECTION_CUTOFF,
+        _REJECTION_CONSISTENCY,
+    )
+    return np.array([cx, cy]), np.array([[sxx, sxy], [sxy, syy]])

@@ -1,0 +1,273 @@
+"""The casualty expectation's smoothing kernels and their exact mass inside polygons.
+
+rho at an impact is smoothed with the impact cloud's own scatter: each landed member stands for
+a biweight (quartic) kernel K(z) = 3/pi (1 - |z|^2)^2, |z| < 1, in the coordinates z = L^-1 (x -
+x_m) / h that whiten its class's cloud (L L^T its robust covariance,
+`tumble_ros.forecast.robust_scatter.robust_scatter`) and scale it by the bandwidth
+h = 2.78 n^(-1/6): Scott's rule for n points in 2-D, carried from the Gaussian kernel to the
+biweight by the ratio of their canonical bandwidths (R(K) / mu2(K)^2)^(1/6). The population a
+member meets is then the kernel-weighted mean density, sum over polygons of D_j x (the kernel's
+mass inside polygon j), so that a small populated polygon inside the spread gets the share of the
+cloud around it, converging as the ensemble grows, and a polygon beyond every member's kernel
+gets exactly nothing: the biweight has compact support. The biweight rather than the
+Epanechnikov kernel because it falls to zero smoothly at its rim, so the estimate does not jump
+when a member's kernel crosses a polygon's edge. The kernel mass inside a polygon is exact:
+by the divergence theorem it is the polygon's winding number about the member plus, for each
+edge within the kernel's support, a closed-form integral along the edge (`kernel_sums`,
+compiled). A class with fewer than `MIN_CLASS_MEMBERS` landed members takes the scatter of all
+landed members. No ROS imports.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from tumble_ros.forecast.area_features import ring_edges
+from tumble_ros.forecast.planar_state import FloatArray
+from tumble_ros.forecast.robust_scatter import robust_scatter
+
+#: A class with fewer landed members than this takes the pooled scatter of all landed members.
+MIN_CLASS_MEMBERS = 20
+
+# Canonical bandwidths delta = (R(K) / mu2(K)^2)^(1/6) of the 2-D Gaussian (R = 1/(4 pi),
+# mu2 = 1) and of the biweight of unit radius (R = 9/(5 pi), mu2 = 1/8); their ratio carries
+# Scott's factor n^(-1/6) from the one to the other.
+_BIWEIGHT_SCOTT_FACTOR = ((9.0 / (5.0 * math.pi)) * 64.0) ** (1.0 / 6.0) / (
+    (1.0 / (4.0 * math.pi)) ** (1.0 / 6.0)
+)
+
+
+@njit(cache=True, nogil=True)
+def _edge_term(
+    ax: float, ay: float, dx: float, dy: float, inverse_length: float, length: float
+) -> float:
+    """The edge's share of the biweight's mass in a polygon, beyond the winding number.
+
+    Unit kernel at the origin; the edge runs from A along d (length |d|) with the polygon on its
+    left. Divergence theorem with F(y) = y Phi(|y|) / |y|^2, Phi(r) = (1 - (1 - r^2)^3) / (2 pi)
+    inside the unit disk and 1 / (2 pi) outside: div F = K. Outside the disk F is the field of a
+    unit point source, whose flux through the edges adds up to the winding number; inside it the
+    difference is -(p / 2 pi) * integral of (1 - r^2)^3 / r^2 along the edge's chord, with p the
+    origin's signed distance to the edge's line (r^2 = p^2 + tau^2, tau along the edge), which is
+    -(1 / 2 pi) [sign(p) atan(tau / |p|) + p (-(3 - 3 p^2 + p^4) tau + (1 - 2 p^2 / 3) tau^3
+    - tau^5 / 5)] between the chord's ends.
+    """
+    p = (ax * dy - ay * dx) * inverse_length  # A . outward normal (dy, -dx) / |d|
+    if p >= 1.0 or p <= -1.0:
+        return 0.0
+    lo = (ax * dx + ay * dy) * inverse_length
+    hi = lo + length
+    half_chord = math.sqrt(1.0 - p * p)
+    lo = max(lo, -half_chord)
+    hi = min(hi, half_chord)
+    if lo >= hi:
+        return 0.0
+    p2 = p * p
+    # atan(hi / |p|) - atan(lo / |p|) in one call: the difference lies in (0, pi)
+    angle = math.atan2((hi - lo) * abs(p), p2 + hi * lo)
+    if p < 0.0:
+        angle = -angle
+    a1 = 3.0 - 3.0 * p2 + p2 * p2
+    a3 = 1.0 - 2.0 * p2 / 3.0
+    hi2 = hi * hi
+    lo2 = lo * lo
+    polynomial = hi * (-a1 + hi2 * (a3 - 0.2 * hi2)) - lo * (-a1 + lo2 * (a3 - 0.2 * lo2))
+    return -(angle + p * polynomial) / (2.0 * math.pi)
+
+
+@njit(cache=True, nogil=True)
+def kernel_sums(
+    x: np.ndarray,
+    y: np.ndarray,
+    weight: np.ndarray,
+    class_first: np.ndarray,
+    whitening: np.ndarray,
+    reach: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    area_first_edge: np.ndarray,
+    area_bounds: np.ndarray,
+) -> np.ndarray:
+    """Per area, the sum over members of weight x (the member's kernel mass inside the area).
+
+    Members (all landed) are grouped by class (class k holds members class_first[k] to
+    class_first[k + 1]) and sorted by x within a class: each area looks only at the members of a class
+    within that class's kernel reach of its bounding box along x. ``whitening`` (K, 4) maps
+    plane offsets to kernel coordinates, ``reach`` (K, 2) is the kernel's half-widths along x
+    and y, m.
+    """
+    areas = area_bounds.shape[0]
+    edges = edge_start.shape[0]
+    sums = np.zeros(areas)
+    dwx = np.empty(edges)
+    dwy = np.empty(edges)
+    inverse_length = np.empty(edges)
+    length = np.empty(edges)
+    for k in range(class_first.size - 1):
+        w00 = whitening[k, 0]
+        w01 = whitening[k, 1]
+        w10 = whitening[k, 2]
+        w11 = whitening[k, 3]
+        rx = reach[k, 0]
+        ry = reach[k, 1]
+        for e in range(edges):  # the edges in this class's kernel coordinates
+            ex = edge_end[e, 0] - edge_start[e, 0]
+            ey = edge_end[e, 1] - edge_start[e, 1]
+            dwx[e] = w00 * ex + w01 * ey
+            dwy[e] = w10 * ex + w11 * ey
+            length[e] = math.sqrt(dwx[e] * dwx[e] + dwy[e] * dwy[e])
+            inverse_length[e] = 1.0 / length[e] if length[e] > 0.0 else 0.0
+        members = x[class_first[k] : class_first[k + 1]]
+        for j in range(areas):
+            first = class_first[k] + np.searchsorted(members, area_bounds[j, 0] - rx)
+            last = class_first[k] + np.searchsorted(members, area_bounds[j, 2] + rx)
+            total = 0.0
+            for m in range(first, last):
+                xm = x[m]
+                ym = y[m]
+                if weight[m] == 0.0 or ym + ry <= area_bounds[j, 1] or ym - ry >= area_bounds[j, 3]:
+                    continue
+                inside = False
+                mass = 0.0
+                for e in range(area_first_edge[j], area_first_edge[j + 1]):
+                    ax = edge_start[e, 0] - xm
+                    ay = edge_start[e, 1] - ym
+                    bx = edge_end[e, 0] - xm
+                    by = edge_end[e, 1] - ym
+                    if (ay > 0.0) != (by > 0.0) and 0.0 < ax - ay * (bx - ax) / (by - ay):
+                        inside = not inside  # even-odd rule, ray towards +x
+                    if (
+                        (ax >= rx and bx >= rx)
+                        or (ax <= -rx and bx <= -rx)
+                        or (ay >= ry and by >= ry)
+                        or (ay <= -ry and by <= -ry)
+                        or length[e] == 0.0
+                    ):
+                        continue  # the edge's box misses the kernel's: no share
+                    mass += _edge_term(
+                        w00 * ax + w01 * ay,
+                        w10 * ax + w11 * ay,
+                        dwx[e],
+                        dwy[e],
+                        inverse_length[e],
+                        length[e],
+                    )
+                if inside:
+                    mass += 1.0
+                total += weight[m] * mass
+            sums[j] += total
+    return sums
+
+
+def edge_arrays(areas_xy: np.ndarray) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    start, end, area_index = ring_edges(areas_xy)
+    first_edge = np.searchsorted(area_index, np.arange(areas_xy.size + 1)).astype(np.int64)
+    return np.ascontiguousarray(start), np.ascontiguousarray(end), first_edge
+
+
+def kernel_mass(
+    area_xy: Any, centre_xy: ArrayLike, covariance_m2: ArrayLike, bandwidth: float
+) -> float:
+    """Mass of one biweight kernel inside an area (both in one plane, m).
+
+    The kernel is centred at ``centre_xy`` with support {x : (x - c)^T C^-1 (x - c) < h^2},
+    C = ``covariance_m2`` and h = ``bandwidth``; the area must be oriented (exteriors
+    counter-clockwise). The same computation as `expected_casualties_in_plane`'s, for one member.
+    """
+    centre = np.asarray(centre_xy, dtype=np.float64).reshape(2)
+    kernels = SmoothingKernels(
+        np.asarray(covariance_m2, dtype=np.float64).reshape(1, 2, 2), np.array([float(bandwidth)])
+    )
+    areas = np.array([area_xy], dtype=object)
+    start, end, first_edge = edge_arrays(areas)
+    return float(
+        kernel_sums(
+            centre[:1].copy(),
+            centre[1:].copy(),
+            np.ones(1),
+            np.array([0, 1]),
+            kernels.whitening,
+            kernels.support_axes_m,
+            start,
+            end,
+            first_edge,
+            np.ascontiguousarray(shapely.bounds(areas)),
+        )[0]
+    )
+
+
+@dataclass(frozen=True)
+class SmoothingKernels:
+    """The biweight kernel of each class: whitening and bandwidth (see the module docstring).
+
+    Attributes
+    ----------
+    covariance_m2 : numpy.ndarray, shape (K, 2, 2)
+        Robust covariance of each class's landed members (or of all, see `MIN_CLASS_MEMBERS`).
+    bandwidth : numpy.ndarray, shape (K,)
+        h, in units of the whitened scatter.
+    """
+
+    covariance_m2: FloatArray
+    bandwidth: FloatArray
+
+    @property
+    def support_axes_m(self) -> FloatArray:
+        """Half-widths of each class's kernel support along x and y, m, shape (K, 2)."""
+        return (
+            np.sqrt(np.stack([self.covariance_m2[:, 0, 0], self.covariance_m2[:, 1, 1]], 1))
+            * (self.bandwidth[:, None])
+        )
+
+    @property
+    def whitening(self) -> FloatArray:
+        """Each class's map from plane offsets to kernel coordinates, flattened (K, 4)."""
+        out = np.empty((self.bandwidth.size, 4))
+        for k in range(self.bandwidth.size):
+            lower = np.linalg.cholesky(self.covariance_m2[k])
+            out[k] = (np.linalg.inv(lower) / self.bandwidth[k]).ravel()
+        return out
+
+
+def smoothing_kernels(
+    impacts_xy: ArrayLike, piece_class: ArrayLike, class_count: int
+) -> SmoothingKernels:
+    """Each class's kernel from the landed members' scatter (module docstring).
+
+    Parameters
+    ----------
+    impacts_xy : array_like, shape (N, 2)
+        Impact points in a plane, m; NaN rows did not land.
+    piece_class : array_like, shape (N,)
+        Each member's class index.
+    class_count : int
+        Number of classes.
+    """
+    points = np.asarray(impacts_xy, dtype=np.float64).reshape(-1, 2)
+    classes = np.asarray(piece_class, dtype=np.int64)
+    landed = np.all(np.isfinite(points), axis=1)
+    points, classes = points[landed], classes[landed]
+    order = np.argsort(classes, kind="stable")
+    points = points[order]
+    class_first = np.searchsorted(classes[order], np.arange(class_count + 1))
+    pooled: FloatArray | None = None
+    covariance = np.empty((class_count, 2, 2))
+    bandwidth = np.empty(class_count)
+    for k in range(class_count):
+        count = int(class_first[k + 1] - class_first[k])
+        if count >= MIN_CLASS_MEMBERS:
+            covariance[k] = robust_scatter(points[class_first[k] : class_first[k + 1]])[1]
+        else:
+            if pooled is None:
+                # an even stride through the class-sorted points samples every class
+                pooled = robust_scatter(points)[1]
+            covariance[k] = pooled
+        bandwidth[k] = _BIWEIGHT_SCOTT_FACTOR * max(count, 1) ** (-1.0 / 6.0)
+    return SmoothingKernels(covariance, bandwidth)
