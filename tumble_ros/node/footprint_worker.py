@@ -27,7 +27,6 @@ import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
-from tumble_ros.forecast.ensemble import integrate_ensemble
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import to_json
 from tumble_ros.forecast.live_footprint import (
@@ -42,7 +41,9 @@ from tumble_ros.forecast.live_footprint import (
 )
 from tumble_ros.forecast.planar_state import FloatArray
 from tumble_ros.forecast.state_history import StateAtInstant
-from tumble_ros.forecast.termination import EnsembleSpec, finite_or_none, parameters_hash
+from tumble_ros.forecast.termination_ensemble import EnsembleSpec
+from tumble_ros.forecast.termination_record import finite_or_none, parameters_hash
+from tumble_ros.forecast.world_fall import integrate_ensemble
 from tumble_ros.physics.fall import FallModel
 
 #: The shortest rolling window, s: ``footprint.window_s = 0`` means the current state's own
@@ -130,7 +131,8 @@ class FootprintConfig:
 
     @property
     def ground_altitude_m(self) -> float:
-        return float(self.model.settings.ground_altitude_m)
+        """World z of the flat ground, m (``ground_altitude_m - origin.altitude_m``)."""
+        return float(self.model.settings.ground_z_m)
 
 
 def footprint_outline(footprint: Footprint | None) -> FloatArray:
@@ -263,8 +265,17 @@ def compute_update(
     )
     iip_fall_time = refresh.current.iip_fall_time_s
     timed_pause()
+    model_settings = config.model.settings
     document = refresh_geojson(
-        refresh, config.origin, config.model.settings.kind, settings, config.ground_altitude_m
+        refresh,
+        config.origin,
+        model_settings.kind,
+        settings,
+        config.ground_altitude_m,
+        earth=model_settings.earth,
+        ground_height_m=(
+            model_settings.ground_altitude_m if model_settings.earth == "round" else None
+        ),
     )
     timed_pause()
     computed_stamp = now_s()

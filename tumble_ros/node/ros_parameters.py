@@ -35,12 +35,14 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tumble_ros.forecast.ensemble import Dispersions
+from tumble_ros.forecast.dispersions import Dispersions
 from tumble_ros.forecast.geodesy import GeodeticOrigin
-from tumble_ros.forecast.termination import RecordContext, parameters_hash
+from tumble_ros.forecast.release_fall import check_world_model
+from tumble_ros.forecast.termination_record import RecordContext, parameters_hash
 from tumble_ros.node.resources import Resources, load_resources
 from tumble_ros.parameters import (
     PARAMETERS,
+    RETIRED_PARAMETERS,
     ParameterError,
     ParameterSpec,
     ParameterValue,
@@ -206,7 +208,8 @@ class PredictorConfig:
                 # without sigma columns, the wind's dispersion is ensemble.wind_sigma_m_s
                 wind.with_default_sigma(number(values, "ensemble.wind_sigma_m_s")),
             )
-            Dispersions.from_parameters(values)  # checks the debris classes against their weights
+            check_world_model(model)  # the 3-D model's body and kind
+            Dispersions.from_parameters(values)  # the debris catalogue, retired parameters
             origin = GeodeticOrigin.from_parameters(values)
         except ParameterError as exc:
             raise ParameterError(f"the parameters do not make a forecast: {exc}") from None
@@ -234,15 +237,13 @@ class PredictorConfig:
         return number(self.values, "state.max_age_s")
 
     def record_context(self) -> RecordContext:
-        settings = self.model.settings
-        return RecordContext(
-            model=settings.kind,
-            root=settings.root if settings.kind == "free_fall" else None,
-            wake=settings.wake,
+        return RecordContext.of(
+            self.model,
             ensemble_seed=int(number(self.values, "ensemble.seed")),
             parameters_hash=self.parameters_hash,
             world_frame=self.world_frame,
             ensemble_size=int(number(self.values, "ensemble.size")),
+            debris_catalogue=str(self.values["ensemble.debris_catalogue"]) or "intact vehicle",
         )
 
 
@@ -285,6 +286,10 @@ class SchemaParameters:
         # and range against the override before any callback of ours runs, and has no public
         # accessor for the overrides.
         overrides = node._parameter_overrides  # noqa: SLF001
+        for name in RETIRED_PARAMETERS:
+            if name in overrides:
+                self.startup_errors[name] = RETIRED_PARAMETERS[name]
+                del overrides[name]
         for name in PARAMETERS:
             if name in overrides:
                 overrides[name] = _widened(overrides[name])
@@ -339,6 +344,10 @@ class SchemaParameters:
         # line of ours: say here why a value will be refused.
         widened = [_widened(p) for p in parameters]
         for parameter in widened:
+            if parameter.name in RETIRED_PARAMETERS:  # not declared: rclpy refuses it after this
+                self._node.get_logger().warning(
+                    f"parameter change refused: {RETIRED_PARAMETERS[parameter.name]}"
+                )
             if parameter.name in PARAMETERS:
                 try:
                     check_parameter(parameter)
