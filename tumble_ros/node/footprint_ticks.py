@@ -15,7 +15,7 @@ from typing import Any
 
 from tumble_ros.forecast.planar_state import StateError
 from tumble_ros.forecast.state_history import StateUnavailableError
-from tumble_ros.forecast.termination import PendingTerminations
+from tumble_ros.forecast.termination_queue import PendingTerminations
 from tumble_ros.node.footprint_process import LiveUpdate
 from tumble_ros.node.guard import FaultGuard, FaultInjector
 from tumble_ros.node.live_worker import LiveWorker

@@ -32,7 +32,8 @@ from visualization_msgs.msg import MarkerArray
 
 from tumble_ros.forecast.audit_log import AuditLog, AuditLogError, AuditWriter
 from tumble_ros.forecast.geodesy import GeodeticOrigin
-from tumble_ros.forecast.termination import TerminationForecast, record_json
+from tumble_ros.forecast.termination import TerminationForecast
+from tumble_ros.forecast.termination_record import record_json
 from tumble_ros.node import conversions
 from tumble_ros.node.footprint_process import LiveUpdate
 from tumble_ros.node.markers import (

@@ -1,7 +1,7 @@
 """The termination worker: from a queued termination to its published forecast and its record.
 
 A thread of the node's process (``termination-worker``), from ``configure`` to ``cleanup``. It
-takes the newest queued termination (:class:`~tumble_ros.forecast.termination.PendingTerminations`;
+takes the newest queued termination (:class:`~tumble_ros.forecast.termination_queue.PendingTerminations`;
 the older ones that queued meanwhile are coalesced into its forecast), looks the vehicle state up
 at its instant (a stamped termination just beyond the newest state first waits up to
 `STAMPED_GRACE_S` for the samples at its instant), forecasts the nominal fall and publishes
@@ -32,18 +32,15 @@ from typing import Any
 
 from tumble_ros.forecast.planar_state import StateError
 from tumble_ros.forecast.state_history import StateAtInstant, StateUnavailableError
-from tumble_ros.forecast.termination import (
-    EnsembleSpec,
-    PendingTerminations,
+from tumble_ros.forecast.termination import TerminationForecast, TerminationForecaster
+from tumble_ros.forecast.termination_ensemble import EnsembleSpec, with_ensemble
+from tumble_ros.forecast.termination_queue import PendingTerminations, TerminationRequest
+from tumble_ros.forecast.termination_record import (
     RecordContext,
     RecordStatus,
-    TerminationForecast,
-    TerminationForecaster,
-    TerminationRequest,
     record_json,
     record_status,
     termination_record,
-    with_ensemble,
 )
 from tumble_ros.forecast.validity import forecast_warnings
 from tumble_ros.node import conversions
