@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from tumble_ros.forecast.termination import PendingTerminations
+from tumble_ros.forecast.termination_queue import PendingTerminations
 from tumble_ros.node.guard import FaultGuard, FaultInjector, InjectedFaultError
 from tumble_ros.node.outputs import audit_file, ros_log_directory
 from tumble_ros.node.termination_intake import TerminationIntake

@@ -45,10 +45,10 @@ from tumble_ros.forecast.area_features import (
     AreaFileError,
     GroundAreas,
     area_features,
-    read_json,
+    read_area_file,
 )
-from tumble_ros.forecast.data_files import DataFileError, resolve_data_file
 from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.forecast.geodesy import ground_up_m as ground_up_m_of
 from tumble_ros.forecast.local_plane import LocalPlane
 
 LimitKind = Literal["keep_out", "corridor"]
@@ -180,13 +180,7 @@ def load_limits(path: str | Path) -> LimitSet:
         If the file is missing, is not JSON, or fails `limits_from_geojson`.
     """
     try:
-        resolved = resolve_data_file(str(path), "limits file")
-    except DataFileError as exc:
-        raise LimitsError(str(exc)) from None
-    if resolved is None:
-        raise LimitsError("limits file: no path given")
-    try:
-        document = read_json(resolved, "limits file")
+        document, resolved = read_area_file(path, "limits file")
     except AreaFileError as exc:
         raise LimitsError(str(exc)) from None
     return limits_from_geojson(document, str(resolved))
@@ -440,6 +434,7 @@ def forecast_in_plane(
     footprint_enu: Polygon | MultiPolygon | None = None,
     ground_up_m: float = 0.0,
     plane: LocalPlane | None = None,
+    ground_height_m: float | None = None,
 ) -> ForecastInPlane:
     """Map a forecast from the world frame into a plane centred on it.
 
@@ -453,7 +448,10 @@ def forecast_in_plane(
         The footprint in the world's ENU east/north plane, m; its vertices are taken at world
         z = ``ground_up_m``, as the GeoJSON output places them.
     ground_up_m : float
-        World z of the ground plane, m.
+        World z of the ground plane, m (flat Earth).
+    ground_height_m : float, optional
+        Round Earth: the ground's ellipsoidal height, m, where the footprint's vertices lie
+        instead (`tumble_ros.forecast.geodesy.ground_up_m`).
     plane : LocalPlane, optional
         The plane to use; by default centred at the IIP, else the nominal impact, else the
         footprint's centroid, else the origin.
@@ -472,8 +470,10 @@ def forecast_in_plane(
             plane = LocalPlane.about_world_point(centre, origin)
 
     def to_plane(xy: np.ndarray) -> np.ndarray:
-        world = np.column_stack([xy[:, 0], xy[:, 1], np.full(xy.shape[0], float(ground_up_m))])
-        return plane.from_world(world, origin)
+        up = np.full(xy.shape[0], float(ground_up_m))
+        if ground_height_m is not None:
+            up = ground_up_m_of(xy[:, 0], xy[:, 1], origin, ground_height_m)
+        return plane.from_world(np.column_stack([xy[:, 0], xy[:, 1], up]), origin)
 
     mapped = None if footprint is None else _footprint_part(shapely.transform(footprint, to_plane))
     return ForecastInPlane(
@@ -492,6 +492,7 @@ def evaluate_limits(
     iip_enu_m: ArrayLike | None = None,
     footprint_enu: Polygon | MultiPolygon | None = None,
     ground_up_m: float = 0.0,
+    ground_height_m: float | None = None,
 ) -> list[LimitStatus]:
     """Every area's status against one forecast given in the world frame.
 
@@ -507,6 +508,7 @@ def evaluate_limits(
         iip_enu_m=iip_enu_m,
         footprint_enu=footprint_enu,
         ground_up_m=ground_up_m,
+        ground_height_m=ground_height_m,
     )
     return check_limits(
         limits_in_plane(limits, forecast.plane),

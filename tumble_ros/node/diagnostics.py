@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from tumble_ros.forecast.termination import RecordStatus
+from tumble_ros.forecast.termination_record import RecordStatus
 from tumble_ros.node import conversions
 from tumble_ros.parameters import NODE_NAME
 

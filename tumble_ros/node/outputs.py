@@ -34,7 +34,8 @@ from visualization_msgs.msg import MarkerArray
 
 from tumble_ros.forecast.audit_log import AuditLog, AuditLogError, AuditWriter
 from tumble_ros.forecast.geodesy import GeodeticOrigin
-from tumble_ros.forecast.termination import TerminationForecast, record_json
+from tumble_ros.forecast.termination import TerminationForecast
+from tumble_ros.forecast.termination_record import record_json
 from tumble_ros.node import conversions
 from tumble_ros.node.console_sink import ConsoleSink
 from tumble_ros.node.footprint_process import LiveUpdate

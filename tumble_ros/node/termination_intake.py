@@ -29,13 +29,12 @@ from typing import Any
 from std_msgs.msg import Empty, Header
 from std_srvs.srv import Trigger
 
-from tumble_ros.forecast.termination import (
+from tumble_ros.forecast.termination_queue import (
     PendingTerminations,
-    RecordContext,
     TerminationRequest,
     TerminationSource,
-    parameters_hash,
 )
+from tumble_ros.forecast.termination_record import RecordContext, parameters_hash
 from tumble_ros.node import conversions
 from tumble_ros.node.guard import FaultInjector
 from tumble_ros.node.ros_parameters import NODE_ONLY_PARAMETERS
