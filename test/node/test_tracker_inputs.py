@@ -3,7 +3,7 @@ covariance driving the ensemble (README, "Inputs").
 
 One installed predictor; each test makes it take the source it needs (``state.source`` set,
 then configured again: a new source takes effect at the next configure). The ensemble has every
-dispersion but the state's at zero (the intact vehicle, no breakup delta-v, no attitude, rate,
+dispersion but the state's at zero (the intact vehicle, so no breakup delta-v; no attitude, rate,
 body or air dispersions), so the impact points spread with the state errors alone.
 
 Tolerances:
@@ -29,6 +29,7 @@ from node_helpers import (
     assert_impact,
     diagnostics_since,
     seconds,
+    stamp_ns_of,
     terminate_once_received,
     until,
     uses_poses,
@@ -48,7 +49,6 @@ PREDICTOR_ARGS = [
         ("footprint.rate_hz", "0.0"),
         ("ensemble.size", str(ENSEMBLE_SIZE)),
         ("ensemble.debris_catalogue", "''"),
-        ("ensemble.delta_v_sigma_m_s", "0.0"),
         ("ensemble.alpha0_spread_deg", "0.0"),
         ("ensemble.rate_sigma_deg_s", "0.0"),
         ("ensemble.mass_sigma", "0.0"),
@@ -131,13 +131,13 @@ def _odometry_record(
 
 
 def _impact_points_area(probe: Any, record: dict[str, Any]) -> float:
-    """Area of the convex hull of the termination's impact points (``debris/impact_points``,
-    the one whose first point is the record's nominal impact), m^2."""
-    nominal = _impact(record)
+    """Area of the convex hull of the termination's impact points (``debris/impact_points``
+    stamped with the record's termination instant; every segment's flight lands at the same
+    nominal point, so the stamp is what tells them apart), m^2."""
+    termination_ns = int(record["termination_stamp_ns"])
 
     def of_record(msg: Any) -> bool:
-        first = msg.poses[0].position if msg.poses else None
-        return first is not None and abs(first.x - nominal[0]) + abs(first.y - nominal[1]) < 1e-6
+        return bool(stamp_ns_of(msg.header.stamp) == termination_ns)
 
     msg = probe.wait_for("debris/impact_points", of_record)
     points = [(p.position.x, p.position.y) for p in msg.poses]
@@ -204,11 +204,6 @@ def test_a_fix_without_a_fix_and_an_imu_without_orientation_are_noted(
     assert level == "WARN"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the termination ensemble does not sample the state errors from the tracker's "
-    "covariance until the rebuilt ensemble (forecast/ensemble.py) lands",
-)
 def test_a_covariance_ten_times_larger_gives_a_footprint_at_least_three_times_larger(
     probe: Any, trackers: TrackerPublishers
 ) -> None:

@@ -400,10 +400,7 @@ class TerminationWorker:
         try:
             if spec is None:
                 raise ValueError(problem)
-            # state_covariance is what the record says the ensemble used; the ensemble takes it
-            # once forecast/ensemble.py samples from a covariance (the rebuilt ensemble).
-            del state_covariance
-            return with_ensemble(result, config.model, spec)
+            return with_ensemble(result, config.model, spec, state_covariance)
         except (StateError, ValueError, ArithmeticError) as exc:
             message = f"ensemble failed, nominal only: {exc}"
             self._logger.error(message)
