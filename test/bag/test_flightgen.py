@@ -476,7 +476,7 @@ def test_bundled_demo_flight_regenerates_byte_for_byte(tmp_path: Path) -> None:
     bundled = demo_flight_path()
     assert sorted(p.name for p in bundled.iterdir()) == ["demo_ascent.mcap", "metadata.yaml"]
     size = sum(p.stat().st_size for p in bundled.iterdir())
-    assert size < 500_000
+    assert size < 1_000_000  # it ships in the package: under 1 MB
     # the documented command, as a subprocess (the module is runnable)
     command = f"tumble-flightgen OUT/demo_ascent {' '.join(flightgen.DEMO_ASCENT_ARGS)}"
     assert command in (flightgen.__doc__ or "")

@@ -34,9 +34,11 @@ nanosecond), never from the wall clock, and nothing is random: the same argument
 bytes (mcap and sqlite3 alike) with the same ``rosbags`` version (the mcap header names it) on
 the same platform.
 
-The bundled demo flight ``tumble_ros/data/flights/demo_ascent`` is, byte for byte::
+The bundled demo flight ``tumble_ros/data/flights/demo_ascent`` (an ascent over the round
+Earth that leaves the sensible atmosphere: terminated at 135 s, 108 km up at 3.1 km/s) is, byte
+for byte::
 
-    tumble-flightgen OUT/demo_ascent --earth flat --rate-hz 10 --duration 45
+    tumble-flightgen OUT/demo_ascent --rate-hz 10 --duration 140 --terminate-at 135
 
 for any new directory OUT; the bag directory must be called ``demo_ascent``, since the storage
 file is named after it and the metadata lists that name.
@@ -134,7 +136,7 @@ ATTITUDE_SIGMA_RAD = 1.7e-3
 RATE_SIGMA_RAD_S = 1e-3
 
 #: The arguments after OUT that made the bundled demo flight (see the module docstring).
-DEMO_ASCENT_ARGS = ("--earth", "flat", "--rate-hz", "10", "--duration", "45")
+DEMO_ASCENT_ARGS = ("--rate-hz", "10", "--duration", "140", "--terminate-at", "135")
 DEMO_ASCENT_NAME = "demo_ascent"
 
 DEFAULT_START_TIME = "1700000000.0"

@@ -3,15 +3,15 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 45000000000
+    nanoseconds: 140000000000
   files:
   - duration:
-      nanoseconds: 45000000000
-    message_count: 904
+      nanoseconds: 140000000000
+    message_count: 2804
     path: demo_ascent.mcap
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
-  message_count: 904
+  message_count: 2804
   relative_file_paths:
   - demo_ascent.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1700000000000000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 451
+  - message_count: 1401
     topic_metadata:
       name: /vehicle/pose
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 451
+  - message_count: 1401
     topic_metadata:
       name: /vehicle/twist
       offered_qos_profiles:
