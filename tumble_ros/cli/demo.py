@@ -1,17 +1,25 @@
 """``tumble-demo``: the whole product end to end on a recorded flight.
 
 Starts the ``predictor`` node (resolved as ``ros2 run tumble_ros predictor`` does, with the
-shipped parameters), records its outputs with ``tumble-record``, replays a flight bag with
-``tumble-replay`` (the bundled ``demo_ascent`` by default: a 45 s ascent terminated at 40 s),
-waits for the termination's forecast, stops everything, and writes to ``--out``:
+shipped parameters, the synthetic limits and population of the package data, and
+``use_sim_time``), records its outputs with ``tumble-record``, replays a flight bag with
+``tumble-replay --clock`` at ``--rate`` times real time (default `DEFAULT_RATE`; the bundled
+``demo_ascent`` by default: a 140 s round-Earth ascent terminated at 135 s, 108 km up), waits
+for the termination's forecast, stops everything, and writes to ``--out``:
 
 - ``demo_outputs/``: the recorded output bag;
 - ``forecast.geojson``: the latest footprint, IIP and impact points (RFC 7946);
-- ``forecast.png``: ascent track, rolling footprints over time, nominal fall, impact points;
-- ``summary.txt``: termination time, impact point, fall time, fall mode, footprint area.
+- ``forecast.png``: ascent track, rolling footprints over time, nominal fall, impact points,
+  the alarm state and Ec;
+- ``forecast.html``: the offline map page (the vacuum and drag-aware IIP tracks, the footprint,
+  the impact points, the limits coloured by state, the population);
+- ``summary.txt``: termination time, impact point, fall time, fall mode, footprint area, alarm
+  state, Ec.
 
-DDS stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) on a domain of its own
-unless ``ROS_DOMAIN_ID`` is set.
+The replay publishes ``/clock`` with the bag's time and the node runs on it, so the forecast is
+the same at any rate: the stamps, the footprint's refresh instants and the IIP's throttle are
+the flight's. DDS stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) on a
+domain of its own unless ``ROS_DOMAIN_ID`` is set.
 """
 
 from __future__ import annotations
@@ -32,16 +40,24 @@ from typing import Any
 from tumble_ros.bag.io import BagError, demo_flight_path
 
 PROG = "tumble-demo"
+#: The replay's rate: the 140 s demo flight in 28 s.
+DEFAULT_RATE = 5.0
+#: The limits and population the demo's node is given (shipped files of the package data).
+DEFAULT_LIMITS = "synthetic_limits.geojson"
+DEFAULT_POPULATION = "synthetic_population.geojson"
 OUTPUT_TOPICS = (
     "/debris/nominal_impact",
     "/debris/impact_points",
     "/debris/path",
     "/debris/forecast",
     "/debris/iip",
+    "/debris/iip_drag",
     "/debris/footprint",
     "/debris/footprint_geojson",
     "/debris/impact_fix",
     "/debris/markers",
+    "/debris/alarm",
+    "/debris/risk",
     "/diagnostics",
     "/vehicle/pose",  # the replayed ascent, on the same clock as the outputs
 )
@@ -159,7 +175,44 @@ def _wait_until_active(node: subprocess.Popen[Any], log: Path, timeout_s: float)
         time.sleep(0.1)
 
 
-def run_pipeline(bag: Path, out: Path, rate: float, timeout_s: float) -> dict[str, Any]:
+def demo_parameters(limits: str, population: str) -> dict[str, Any]:
+    """The node's parameters in the demo: the shipped ones, with ``limits`` and
+    ``population`` as ``limits.geojson`` and ``risk.population_geojson``.
+
+    Raises
+    ------
+    DemoError
+        If either file cannot be used (the message names the parameter).
+    """
+    from tumble_ros.forecast.limits import limits_from_parameters
+    from tumble_ros.forecast.risk import risk_from_parameters
+    from tumble_ros.parameters import default_parameters
+
+    params = dict(default_parameters())
+    params["limits.geojson"] = limits
+    params["risk.population_geojson"] = population
+    try:  # refused here in one line rather than by the node in its log
+        limits_from_parameters(params)
+        risk_from_parameters(params)
+    except ValueError as exc:  # LimitsError, PopulationError
+        raise DemoError(str(exc)) from None
+    return params
+
+
+def _node_overrides(params: dict[str, Any], audit: Path) -> list[str]:
+    """The node's ``-p`` arguments: sim time, the demo's files, its own audit file."""
+    overrides = {
+        "use_sim_time": "true",
+        "limits.geojson": f"'{params['limits.geojson']}'",
+        "risk.population_geojson": f"'{params['risk.population_geojson']}'",
+        "audit.path": str(audit),
+    }
+    return [arg for name, value in overrides.items() for arg in ("-p", f"{name}:={value}")]
+
+
+def run_pipeline(
+    bag: Path, out: Path, rate: float, timeout_s: float, params: dict[str, Any]
+) -> dict[str, Any]:
     """Node, recorder and replay as separate processes; returns the forecast record."""
     env = demo_environment()
     out.mkdir(parents=True, exist_ok=True)
@@ -174,7 +227,7 @@ def run_pipeline(bag: Path, out: Path, rate: float, timeout_s: float) -> dict[st
         _log(f"starting the predictor node (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']})")
         node = subprocess.Popen(
             # the demo's records in a file of its own, beside its logs
-            [*predictor_command(), "-p", f"audit.path:={logs / 'audit.jsonl'}"],
+            [*predictor_command(), *_node_overrides(params, logs / "audit.jsonl")],
             env=env,
             stdout=open(logs / "predictor.log", "w"),
             stderr=subprocess.STDOUT,
@@ -188,13 +241,14 @@ def run_pipeline(bag: Path, out: Path, rate: float, timeout_s: float) -> dict[st
         )
         # the recorder subscribes meanwhile: it has the flight from its first sample
         _wait_until_active(node, logs / "predictor.log", timeout_s=120.0)
-        _log(f"replaying {bag} at rate {rate:g}")
+        _log(f"replaying {bag} at {rate:g}x real time, on the bag's clock")
         replay = subprocess.run(
             [
                 python,
                 "-m",
                 "tumble_ros.cli.replay",
                 str(bag),
+                "--clock",
                 "--rate",
                 str(rate),
                 "--wait-for-subscribers",
@@ -221,16 +275,37 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--bag", type=Path, default=None, help="flight bag (default: bundled)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
-    parser.add_argument("--rate", type=float, default=1.0, help="replay rate factor")
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=DEFAULT_RATE,
+        help="replay rate factor, on the bag's clock (default: %(default)g)",
+    )
     parser.add_argument("--timeout", type=float, default=150.0, help="replay time limit, s")
+    parser.add_argument(
+        "--limits",
+        default=DEFAULT_LIMITS,
+        metavar="FILE",
+        help="limits.geojson of the node (a bare name: a shipped file; '': none; default: "
+        "%(default)s)",
+    )
+    parser.add_argument(
+        "--population",
+        default=DEFAULT_POPULATION,
+        metavar="FILE",
+        help="risk.population_geojson of the node (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
+    if not args.rate > 0.0:
+        parser.error(f"--rate: must be > 0 (got {args.rate:g})")
     bag = args.bag or demo_flight_path()
     started = time.monotonic()
     try:
-        record = run_pipeline(bag, args.out, args.rate, args.timeout)
+        params = demo_parameters(args.limits, args.population)
+        record = run_pipeline(bag, args.out, args.rate, args.timeout, params)
         from tumble_ros.report.demo_report import write_demo_report
 
-        summary = write_demo_report(bag, args.out / "demo_outputs", args.out, record)
+        summary = write_demo_report(bag, args.out / "demo_outputs", args.out, record, params)
     except (DemoError, BagError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

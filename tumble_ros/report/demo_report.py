@@ -1,14 +1,22 @@
-"""The demo's results from its recorded bags: GeoJSON, figure and text summary."""
+"""The demo's results from its recorded bags: GeoJSON, figure, map page and text summary.
+
+The alarm state and the casualty expectation Ec are the node's, at the termination: the record's
+``alarm``, ``limits`` and ``risk`` (README, "Limits, alarms and casualty expectation").
+"""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tumble_ros.bag.io import open_bag
+from tumble_ros.forecast.area_features import read_area_file
+from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.report.demo_map import write_demo_map
 from tumble_ros.report.figures import save_figure
 
 
@@ -40,8 +48,51 @@ def _replayed_start_s(messages: dict[str, list[Any]]) -> float | None:
     return min(_stamp_s(m.header.stamp) for m in poses) if poses else None
 
 
-def write_demo_report(flight: Path, outputs: Path, out: Path, record: dict[str, Any]) -> str:
-    """Write forecast.geojson, forecast.png and summary.txt into ``out``; return the summary."""
+def _area_document(value: str, what: str) -> dict[str, Any] | None:
+    """The GeoJSON a file parameter names (a bare name: a shipped file); None for ``""``."""
+    return None if value == "" else dict(read_area_file(value, what)[0])
+
+
+def alarm_line(record: Mapping[str, Any]) -> str:
+    """The summary's alarm: the node's state at the termination and its areas (the violated
+    ones, or the one with the least margin)."""
+    alarm = record.get("alarm")
+    if alarm is None:
+        return "n/a (the record has no alarm: no limits.geojson?)"
+    entries = list(record.get("limits") or [])
+    violated = [str(e["name"]) for e in entries if e.get("violated")]
+    text = f"{alarm['state']} ({len(entries)} areas"
+    if violated:
+        text += "; violated: " + ", ".join(violated)
+    else:
+        margins = [e for e in entries if e.get("margin_m") is not None]
+        if margins:
+            closest = min(margins, key=lambda e: float(e["margin_m"]))
+            text += f"; least margin {float(closest['margin_m']) / 1e3:.1f} km, {closest['name']}"
+    return text + ")"
+
+
+def risk_line(record: Mapping[str, Any]) -> str:
+    """The summary's Ec: the node's conditional expected casualties against ``risk.limit``."""
+    risk = record.get("risk")
+    if risk is None:
+        return "n/a (the record has no risk: no risk.population_geojson?)"
+    verdict = "above" if risk.get("exceeds") else "below"
+    return (
+        f"{float(risk['ec']):.2e} if terminated now (limit {float(risk['limit']):.0e}: "
+        f"{verdict}; casualty area {float(risk['casualty_area_m2_total']):.0f} m^2)"
+    )
+
+
+def write_demo_report(
+    flight: Path,
+    outputs: Path,
+    out: Path,
+    record: dict[str, Any],
+    params: Mapping[str, Any],
+) -> str:
+    """Write forecast.geojson, forecast.png, forecast.html and summary.txt into ``out``;
+    return the summary. ``params`` are the node's parameters (origin, limits, population)."""
     messages = _read_outputs(outputs)
     footprints = [
         (
@@ -91,11 +142,31 @@ def write_demo_report(flight: Path, outputs: Path, out: Path, record: dict[str, 
         f"(rolling, {len(footprints)} refreshes recorded)",
         f"model            : {record.get('model')}; ensemble {record.get('ensemble_size')} "
         f"members, seed {record.get('ensemble_seed')}",
+        f"alarm state      : {alarm_line(record)}",
+        f"Ec               : {risk_line(record)}",
         f"status           : {record.get('status')} (seq {record.get('seq')})",
     ]
     summary = "\n".join(lines)
     (out / "summary.txt").write_text(summary + "\n", encoding="utf-8")
-    _plot(out / "forecast.png", _ascent_track(flight), footprints, fall, impact_points, start)
+    decisions = f"alarm {alarm_line(record)}; Ec {risk_line(record)}"
+    _plot(
+        out / "forecast.png",
+        _ascent_track(flight),
+        footprints,
+        fall,
+        impact_points,
+        start,
+        decisions,
+    )
+    write_demo_map(
+        out / "forecast.html",
+        messages,
+        record,
+        GeodeticOrigin.from_parameters(params),
+        _area_document(str(params["limits.geojson"]), "limits.geojson"),
+        _area_document(str(params["risk.population_geojson"]), "risk.population_geojson"),
+        float(params["limits.warning_s"]),
+    )
     return summary
 
 
@@ -110,6 +181,7 @@ def _plot(
     fall: np.ndarray,
     impact_points: np.ndarray,
     start: float | None,
+    decisions: str,
 ) -> None:
     from matplotlib import cm
     from matplotlib.figure import Figure
@@ -146,4 +218,5 @@ def _plot(
     profile.grid(True, alpha=0.3)
     profile.legend(loc="best", fontsize="small")
     profile.set_title("ascent and nominal fall")
+    figure.suptitle(decisions, fontsize="medium")
     save_figure(figure, path, dpi=110)
