@@ -9,7 +9,8 @@ source scripts/setup_env.sh
 mkdir -p results
 export MPLBACKEND="${MPLBACKEND:-Agg}" # no display needed for the figures
 
-# The product end to end: the predictor node, the bundled recorded ascent replayed into it,
-# its outputs recorded; results/ gets the output bag, forecast.geojson, forecast.png and
-# summary.txt (see tumble_ros/cli/demo.py).
+# The product end to end: the predictor node, the bundled recorded ascent replayed into it at
+# 5x real time on the bag's clock, its outputs recorded; results/ gets the output bag,
+# forecast.geojson, forecast.png, forecast.html (the offline map page) and summary.txt with the
+# alarm state and Ec (see tumble_ros/cli/demo.py).
 tumble-demo --out results
