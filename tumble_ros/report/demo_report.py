@@ -15,7 +15,7 @@ import numpy as np
 
 from tumble_ros.bag.io import open_bag
 from tumble_ros.forecast.area_features import read_area_file
-from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.forecast.geodesy import GeodeticOrigin, enu_to_geodetic
 from tumble_ros.report.demo_map import write_demo_map
 from tumble_ros.report.figures import save_figure
 
@@ -148,26 +148,43 @@ def write_demo_report(
     ]
     summary = "\n".join(lines)
     (out / "summary.txt").write_text(summary + "\n", encoding="utf-8")
-    decisions = f"alarm {alarm_line(record)}; Ec {risk_line(record)}"
+    origin = GeodeticOrigin.from_parameters(params)
+    iip_tracks = {
+        label: np.array([(m.point.x, m.point.y) for m in messages.get(topic, [])]).reshape(-1, 2)
+        for label, topic in (
+            ("IIP (vacuum)", "debris/iip"),
+            ("IIP (drag-aware)", "debris/iip_drag"),
+        )
+    }
     _plot(
         out / "forecast.png",
-        _ascent_track(flight),
+        _with_heights(_ascent_track(flight), origin),
         footprints,
-        fall,
+        _with_heights(fall, origin),
         impact_points,
+        iip_tracks,
         start,
-        decisions,
+        f"alarm {alarm_line(record)}; Ec {risk_line(record)}",
     )
     write_demo_map(
         out / "forecast.html",
         messages,
         record,
-        GeodeticOrigin.from_parameters(params),
+        origin,
         _area_document(str(params["limits.geojson"]), "limits.geojson"),
         _area_document(str(params["risk.population_geojson"]), "risk.population_geojson"),
         float(params["limits.warning_s"]),
     )
     return summary
+
+
+def _with_heights(points_enu_m: np.ndarray, origin: GeodeticOrigin) -> np.ndarray:
+    """World ENU points (n, 3) m with z replaced by the height above the ellipsoid, m: far
+    downrange the ENU z of the round Earth lies below the height by the Earth's curvature."""
+    points = np.array(points_enu_m, dtype=float).reshape(-1, 3)
+    if points.shape[0]:
+        points[:, 2] = enu_to_geodetic(points[:, 0], points[:, 1], points[:, 2], origin)[2]
+    return points
 
 
 def _fmt(value: Any, decimals: int = 1) -> str:
@@ -180,12 +197,16 @@ def _plot(
     footprints: list[tuple[float, np.ndarray]],
     fall: np.ndarray,
     impact_points: np.ndarray,
+    iip_tracks: Mapping[str, np.ndarray],
     start: float | None,
     decisions: str,
 ) -> None:
+    """The figure, in km: the ground (east, north) and the profile (east, height above the
+    ellipsoid); ``track`` and ``fall`` carry heights in z (`_with_heights`)."""
     from matplotlib import cm
     from matplotlib.figure import Figure
 
+    km = 1e-3
     figure = Figure(figsize=(12.0, 6.0), layout="constrained")
     ground, profile = figure.subplots(1, 2, width_ratios=(3, 2))
     if footprints:
@@ -194,27 +215,30 @@ def _plot(
         for stamp, ring in footprints:
             if len(ring) >= 3:
                 colour = cm.viridis((stamp - t0) / span)
-                ground.plot(*np.vstack([ring, ring[:1]]).T, color=colour, linewidth=0.8)
+                ground.plot(*(np.vstack([ring, ring[:1]]) * km).T, color=colour, linewidth=0.8)
         mappable = cm.ScalarMappable(cmap="viridis")
         mappable.set_clim(0.0, span)  # colours: flight time (from the first replayed state)
         figure.colorbar(mappable, ax=ground, label="flight time of the footprint's states (s)")
     if len(track):
-        ground.plot(track[:, 0], track[:, 1], "k-", linewidth=1.5, label="ascent track")
-        profile.plot(track[:, 0], track[:, 2], "k-", label="ascent")
+        ground.plot(track[:, 0] * km, track[:, 1] * km, "k-", linewidth=1.5, label="ascent track")
+        profile.plot(track[:, 0] * km, track[:, 2] * km, "k-", label="ascent")
+    for (label, points), style in zip(iip_tracks.items(), ("m--", "c-"), strict=False):
+        if len(points):
+            ground.plot(*(points * km).T, style, linewidth=1.0, label=label)
     if len(impact_points):
-        ground.scatter(*impact_points[1:].T, s=5, alpha=0.6, label="impact points")
-        ground.plot(*impact_points[0], "rx", markersize=10, label="nominal impact")
+        ground.scatter(*(impact_points[1:] * km).T, s=5, alpha=0.6, label="impact points")
+        ground.plot(*(impact_points[0] * km), "rx", markersize=10, label="nominal impact")
     if len(fall):
-        ground.plot(fall[:, 0], fall[:, 1], "r-", linewidth=1.0, label="nominal fall")
-        profile.plot(fall[:, 0], fall[:, 2], "r-", label="nominal fall")
-    ground.set_xlabel("east (m)")
-    ground.set_ylabel("north (m)")
+        ground.plot(fall[:, 0] * km, fall[:, 1] * km, "r-", linewidth=1.0, label="nominal fall")
+        profile.plot(fall[:, 0] * km, fall[:, 2] * km, "r-", label="nominal fall")
+    ground.set_xlabel("east (km)")
+    ground.set_ylabel("north (km)")
     ground.set_aspect("equal", adjustable="datalim")
     ground.grid(True, alpha=0.3)
     ground.legend(loc="best", fontsize="small")
     ground.set_title("rolling safety footprint and the forecast at termination")
-    profile.set_xlabel("east (m)")
-    profile.set_ylabel("height (m)")
+    profile.set_xlabel("east (km)")
+    profile.set_ylabel("height above the ellipsoid (km)")
     profile.grid(True, alpha=0.3)
     profile.legend(loc="best", fontsize="small")
     profile.set_title("ascent and nominal fall")
