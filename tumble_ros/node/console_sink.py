@@ -4,7 +4,8 @@
 ``console.port`` and ``console.host`` from ``configure`` to ``cleanup`` (none when the port is
 0). The node's outputs hand it the objects they have just published (:mod:`tumble_ros.node.
 outputs`): a termination's forecast, each footprint refresh, each record once the audit file
-holds it. The sink picks out plain numbers and arrays and enqueues them on the console; the
+holds it, and the vacuum IIP, the alarm and the risk as they go out (`ConsoleSink.vacuum_iip`,
+`ConsoleSink.alarm`, `ConsoleSink.risk`). The sink picks out plain numbers and arrays and enqueues them on the console; the
 console's own thread builds, serialises and sends the Foxglove messages. So the termination
 path only enqueues, after its ROS messages are out, and a slow or vanished client costs the
 node nothing (the console drops its oldest messages).
@@ -188,6 +189,24 @@ class ConsoleSink:
             footprint_outline_en=update.outline_enu_m,
             ground_z_m=update.ground_altitude_m,
         )
+
+    def vacuum_iip(self, iip_enu_m: np.ndarray, stamp_s: float) -> None:
+        """``/debris/iip``: the vacuum IIP of the state at ``stamp_s`` (world ENU, m), as
+        ``debris/iip`` published it; the next footprint's map carries it too."""
+        latitude, longitude, height = world_to_geodetic(iip_enu_m, self._origin)
+        self._vacuum_iip = (latitude, longitude, height)
+        self.server.publish_iip(latitude, longitude, height, stamp_s)
+
+    def alarm(self, message: Mapping[str, Any]) -> None:
+        """``/debris/alarm``: the alarm's JSON, as ``debris/alarm`` published it (handed over);
+        the next footprint's map colours the limits by its entries."""
+        self._alarm = message
+        self.server.publish_alarm(message)
+
+    def risk(self, message: Mapping[str, Any]) -> None:
+        """``/debris/risk``: the casualty expectation's JSON, as ``debris/risk`` published it
+        (handed over)."""
+        self.server.publish_risk(message)
 
     def record(self, record: Mapping[str, Any]) -> None:
         """``/debris/forecast``: a record, as ``debris/forecast`` published it (handed over)."""
