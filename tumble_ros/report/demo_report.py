@@ -33,19 +33,14 @@ def _read_outputs(outputs: Path) -> dict[str, list[Any]]:
     return found
 
 
-def _ascent_track(flight: Path) -> np.ndarray:
+def _ascent(flight: Path) -> tuple[np.ndarray, float | None]:
+    """The flight's poses (n, 3) m and the stamp of its first one, s: the flight's t = 0 on
+    the node's clock, since the demo replays on the bag's own clock (``--clock``)."""
     with open_bag(flight) as bag:
-        points = [
-            (m.pose.position.x, m.pose.position.y, m.pose.position.z)
-            for m in (bag.deserialize(message) for message in bag.messages(["/vehicle/pose"]))
-        ]
-    return np.array(points, dtype=float).reshape(-1, 3)
-
-
-def _replayed_start_s(messages: dict[str, list[Any]]) -> float | None:
-    """Stamp of the first replayed state: the flight's t = 0 on the node's clock."""
-    poses = messages.get("vehicle/pose", [])
-    return min(_stamp_s(m.header.stamp) for m in poses) if poses else None
+        poses = [bag.deserialize(message) for message in bag.messages(["/vehicle/pose"])]
+    points = [(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in poses]
+    start = min((_stamp_s(m.header.stamp) for m in poses), default=None)
+    return np.array(points, dtype=float).reshape(-1, 3), start
 
 
 def _area_document(value: str, what: str) -> dict[str, Any] | None:
@@ -125,7 +120,7 @@ def write_demo_report(
                 area = feature["properties"].get("area_m2")
     nominal = record.get("nominal_impact") or {}
     enu = [nominal.get("x_m"), nominal.get("y_m"), nominal.get("z_m")]
-    start = _replayed_start_s(messages)
+    track, start = _ascent(flight)
     stamp = record.get("termination_stamp_s")
     when = (
         f"{stamp - start:.2f} s into the flight (stamp {stamp:.3f} s)"
@@ -158,7 +153,7 @@ def write_demo_report(
     }
     _plot(
         out / "forecast.png",
-        _with_heights(_ascent_track(flight), origin),
+        _with_heights(track, origin),
         footprints,
         _with_heights(fall, origin),
         impact_points,
