@@ -161,8 +161,12 @@ def test_summary_lines_of_the_alarm_and_the_risk() -> None:
         "violation (1 areas; violated: synthetic_town)"
     )
     assert risk_line(RECORD) == (
-        "3.20e-07 if terminated now (limit 1e-02: below; casualty area 1234 m^2)"
+        "3.20e-07 if terminated (limit 1e-02: below; casualty area 1234 m^2)"
     )
+    # the instants the node's alarm and risk are of, into the flight
+    assert alarm_line(RECORD, 100.0).startswith("warning at 35.0 s (2 areas")
+    with_stamp = dict(RECORD, risk=dict(RECORD["risk"], stamp_s=168.5))
+    assert risk_line(with_stamp, 100.0).startswith("3.20e-07 if terminated at 68.5 s (limit")
     without: dict[str, Any] = {"alarm": None, "limits": None, "risk": None}
     assert alarm_line(without).startswith("n/a")
     assert risk_line(without).startswith("n/a")
@@ -177,3 +181,5 @@ def test_the_demo_gives_the_node_the_shipped_synthetic_files() -> None:
     with pytest.raises(DemoError, match="risk.population_geojson"):
         demo_parameters(DEFAULT_LIMITS, "no_such.geojson")
     assert demo_parameters("", "")["limits.geojson"] == ""
+    shipped = params["footprint.ensemble_size"]
+    assert demo_parameters("", "", 500)["footprint.ensemble_size"] == 500 != shipped

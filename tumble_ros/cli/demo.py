@@ -175,9 +175,12 @@ def _wait_until_active(node: subprocess.Popen[Any], log: Path, timeout_s: float)
         time.sleep(0.1)
 
 
-def demo_parameters(limits: str, population: str) -> dict[str, Any]:
+def demo_parameters(
+    limits: str, population: str, footprint_members: int | None = None
+) -> dict[str, Any]:
     """The node's parameters in the demo: the shipped ones, with ``limits`` and
-    ``population`` as ``limits.geojson`` and ``risk.population_geojson``.
+    ``population`` as ``limits.geojson`` and ``risk.population_geojson``, and
+    ``footprint_members`` (None: the shipped value) as ``footprint.ensemble_size``.
 
     Raises
     ------
@@ -191,6 +194,8 @@ def demo_parameters(limits: str, population: str) -> dict[str, Any]:
     params = dict(default_parameters())
     params["limits.geojson"] = limits
     params["risk.population_geojson"] = population
+    if footprint_members is not None:
+        params["footprint.ensemble_size"] = int(footprint_members)
     try:  # refused here in one line rather than by the node in its log
         limits_from_parameters(params)
         risk_from_parameters(params)
@@ -200,9 +205,11 @@ def demo_parameters(limits: str, population: str) -> dict[str, Any]:
 
 
 def _node_overrides(params: dict[str, Any], audit: Path) -> list[str]:
-    """The node's ``-p`` arguments: sim time, the demo's files, its own audit file."""
+    """The node's ``-p`` arguments: sim time, the demo's files and footprint size, its own
+    audit file."""
     overrides = {
         "use_sim_time": "true",
+        "footprint.ensemble_size": str(params["footprint.ensemble_size"]),
         "limits.geojson": f"'{params['limits.geojson']}'",
         "risk.population_geojson": f"'{params['risk.population_geojson']}'",
         "audit.path": str(audit),
@@ -295,13 +302,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="FILE",
         help="risk.population_geojson of the node (default: %(default)s)",
     )
+    parser.add_argument(
+        "--footprint-members",
+        type=int,
+        default=None,
+        metavar="N",
+        help="footprint.ensemble_size of the node (default: the shipped value); fewer members "
+        "keep the rolling footprint closer to the replay on a busy machine",
+    )
     args = parser.parse_args(argv)
+    if args.footprint_members is not None and args.footprint_members < 1:
+        parser.error(f"--footprint-members: must be >= 1 (got {args.footprint_members})")
     if not args.rate > 0.0:
         parser.error(f"--rate: must be > 0 (got {args.rate:g})")
     bag = args.bag or demo_flight_path()
     started = time.monotonic()
     try:
-        params = demo_parameters(args.limits, args.population)
+        params = demo_parameters(args.limits, args.population, args.footprint_members)
         record = run_pipeline(bag, args.out, args.rate, args.timeout, params)
         from tumble_ros.report.demo_report import write_demo_report
 

@@ -48,15 +48,23 @@ def _area_document(value: str, what: str) -> dict[str, Any] | None:
     return None if value == "" else dict(read_area_file(value, what)[0])
 
 
-def alarm_line(record: Mapping[str, Any]) -> str:
-    """The summary's alarm: the node's state at the termination and its areas (the violated
-    ones, or the one with the least margin)."""
+def _at(stamp_s: Any, start_s: float | None) -> str:
+    """`` at T s`` into the flight for a stamp, s; empty without one."""
+    if stamp_s is None or start_s is None:
+        return ""
+    return f" at {float(stamp_s) - start_s:.1f} s"
+
+
+def alarm_line(record: Mapping[str, Any], start_s: float | None = None) -> str:
+    """The summary's alarm: the node's state at the termination (of the IIP at the alarm's
+    stamp, ``start_s`` the flight's t = 0) and its areas (the violated ones, or the one with the
+    least margin)."""
     alarm = record.get("alarm")
     if alarm is None:
         return "n/a (the record has no alarm: no limits.geojson?)"
     entries = list(record.get("limits") or [])
     violated = [str(e["name"]) for e in entries if e.get("violated")]
-    text = f"{alarm['state']} ({len(entries)} areas"
+    text = f"{alarm['state']}{_at(alarm.get('stamp_s'), start_s)} ({len(entries)} areas"
     if violated:
         text += "; violated: " + ", ".join(violated)
     else:
@@ -67,15 +75,17 @@ def alarm_line(record: Mapping[str, Any]) -> str:
     return text + ")"
 
 
-def risk_line(record: Mapping[str, Any]) -> str:
-    """The summary's Ec: the node's conditional expected casualties against ``risk.limit``."""
+def risk_line(record: Mapping[str, Any], start_s: float | None = None) -> str:
+    """The summary's Ec: the node's conditional expected casualties (of the footprint refresh
+    at the risk's stamp, ``start_s`` the flight's t = 0) against ``risk.limit``."""
     risk = record.get("risk")
     if risk is None:
         return "n/a (the record has no risk: no risk.population_geojson?)"
     verdict = "above" if risk.get("exceeds") else "below"
     return (
-        f"{float(risk['ec']):.2e} if terminated now (limit {float(risk['limit']):.0e}: "
-        f"{verdict}; casualty area {float(risk['casualty_area_m2_total']):.0f} m^2)"
+        f"{float(risk['ec']):.2e} if terminated{_at(risk.get('stamp_s'), start_s)} (limit "
+        f"{float(risk['limit']):.0e}: {verdict}; casualty area "
+        f"{float(risk['casualty_area_m2_total']):.0f} m^2)"
     )
 
 
@@ -137,8 +147,8 @@ def write_demo_report(
         f"(rolling, {len(footprints)} refreshes recorded)",
         f"model            : {record.get('model')}; ensemble {record.get('ensemble_size')} "
         f"members, seed {record.get('ensemble_seed')}",
-        f"alarm state      : {alarm_line(record)}",
-        f"Ec               : {risk_line(record)}",
+        f"alarm state      : {alarm_line(record, start)}",
+        f"Ec               : {risk_line(record, start)}",
         f"status           : {record.get('status')} (seq {record.get('seq')})",
     ]
     summary = "\n".join(lines)
@@ -159,7 +169,7 @@ def write_demo_report(
         impact_points,
         iip_tracks,
         start,
-        f"alarm {alarm_line(record)}; Ec {risk_line(record)}",
+        f"alarm {alarm_line(record, start)}; Ec {risk_line(record, start)}",
     )
     write_demo_map(
         out / "forecast.html",
