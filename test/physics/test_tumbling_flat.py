@@ -32,7 +32,7 @@ from tumble_ros.parameters import default_parameters
 from tumble_ros.physics import layout
 from tumble_ros.physics.fall import FallModel, InitialState
 from tumble_ros.physics.fall_3d import kernel_inputs
-from tumble_ros.physics.integrator_3d import tumbling_rhs_array
+from tumble_ros.physics.fronts_3d import tumbling_rhs_array
 from tumble_ros.physics.reference import reference_impact, reference_release
 from tumble_ros.physics.release import Release, release_from_planar
 from tumble_ros.physics.wind import WindProfile

@@ -1,9 +1,10 @@
 """Forecasting 3-D falls (round Earth, or a flat Earth with wind): the public side.
 
 :func:`integrate_releases` integrates N members from a :class:`~.release.Release` with the batch
-kernel of ``integrator_3d``; :func:`forecast_release` integrates one and reports it the way
-:class:`~.fall.FallForecast` does for the planar model, with its recorded trajectory.
-``FallModel.integrate_releases`` and ``FallModel.forecast_release`` delegate here.
+kernel of ``integrator_3d`` (through its array fronts, ``fronts_3d``); :func:`forecast_release`
+integrates one and reports it the way :class:`~.fall.FallForecast` does for the planar model,
+with its recorded trajectory. ``FallModel.integrate_releases`` and
+``FallModel.forecast_release`` delegate here.
 
 Every position and vector a result holds is in the world ENU coordinates (and axes) of the
 origin, Earth-relative, whatever the integration frame.
@@ -20,7 +21,7 @@ import numpy as np
 
 from . import layout
 from .fall_mode import classify, period
-from .integrator_3d import (
+from .fronts_3d import (
     integrate_batch_3d,
     integrate_batch_3d_serial,
     integrate_one_3d,
@@ -87,7 +88,7 @@ def kernel_inputs(model: FallModel, release: Release, params: np.ndarray | None)
 def release_path_rates(
     model: FallModel, release: Release, params: np.ndarray | None = None
 ) -> np.ndarray:
-    """gamma'(0) of each member, rad/s: see :func:`integrator_3d.path_rates`."""
+    """gamma'(0) of each member, rad/s: see :func:`fronts_3d.path_rates`."""
     inputs = kernel_inputs(model, release, params)
     wake, breaks, coef = model._aero_args
     heights, table, has_wind = model._wind_args

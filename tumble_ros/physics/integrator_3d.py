@@ -1,9 +1,8 @@
-"""Adaptive Dormand-Prince 5(4) integration of the 3-D tumbling body, many members at once.
+"""Adaptive Dormand-Prince 5(4) integration of one member of the 3-D tumbling body (the kernel).
 
 The same pair, controller and event strategy as the planar kernel (``integrator.py``, whose
 tableau and helpers this reuses), on the 12-component state of ``tumbling.py``: each member has
-its own parameters, release constants, step size and ground event, in compiled code, in
-parallel over cores for batches.
+its own parameters, release constants, step size and ground event, in compiled code.
 
 The ground impact is the downward crossing of the ellipsoidal height ``ground_altitude_m``
 (``HeightCrossing``, the ``solve_ivp`` event protocol). ``dh/dt = v . up`` (the ellipsoid
@@ -11,17 +10,9 @@ normal) is exact, so the crossing is located on the step's cubic Hermite interpo
 with those slopes, then polished by Newton iterations on true Runge-Kutta steps from the step's
 start. The apex is the highest ``h``, located the same way.
 
-Reported angles, observed at every accepted step (``_observe``):
-
-- the air-relative angle of attack, continuous and signed: the plane of ``v_rel`` and ``b`` is
-  oriented by the normal ``n = +-(v^ x b^)/|v^ x b^|`` whose sign keeps ``n . n_prev >= 0``,
-  starting from the release plane normal (``n_prev`` is updated unless ``|v^ x b^|`` is tiny);
-  alpha = atan2(sign |v^ x b^|, v^ . b^), unwrapped across steps;
-- the pitch attitude, continuous: atan2(b^ . up, b^ . e_h), with ``e_h`` the unit horizontal
-  part of the Earth-relative velocity (the previous one below 0.5 m/s), unwrapped.
-
-On a flat Earth with still air and the body in a vertical plane both are exactly the planar
-model's alpha and theta (modulo a whole turn at release).
+The reported angles (angle of attack and pitch attitude) are observed at every accepted step
+(``angles_3d._observe``) and unwrapped here. The array fronts that Python calls are
+``fronts_3d``'s.
 """
 
 from __future__ import annotations
@@ -29,9 +20,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .aerodynamics import WAKE_OFF
+from .angles_3d import _observe, _release_heading
 from .atmosphere import TOP_ALTITUDE_M, density_at
 from .earth import EARTH_RATE_RAD_S
 from .integrator import (
@@ -43,13 +35,11 @@ from .integrator import (
     SAFETY,
     _bisect_hermite,
     _hermite,
-    _params_tuple,
     _wrap,
 )
 from .layout import (
     C_NORMAL,
     GEOMETRY_ROUND,
-    N_RECORD_3D,
     N_STATE_3D,
     P_CD_FACTOR,
     P_DENSITY_FACTOR,
@@ -94,12 +84,7 @@ from .layout import (
     W_TIME,
 )
 from .stages_3d import dp_step, error_norm, rhs, step1
-from .tumbling import frame_height_and_up, frame_wind, tumbling_rhs
 
-#: Below this |v^ x b^| the plane of v_rel and b is not updated (its direction is noise).
-_MIN_PLANE_SINE = 1e-8
-#: Below this horizontal Earth-relative speed the attitude keeps its previous heading, m/s.
-_MIN_HORIZONTAL_SPEED_M_S = 0.5
 #: How far past the top of the atmosphere a step that reaches it ends, m.
 _TOP_MARGIN_M = 1.0
 #: Largest turn of the body relative to the Earth in one step above the atmosphere, rad.
@@ -165,77 +150,6 @@ def _torque_free(y, y_new, f_new, h, omega) -> tuple:
         wy * bz - ez * by, ez * bx - wx * bz, wx * by - wy * bx, omega * wy, -omega * wx, 0.0,
     )  # fmt: skip
     return state, rates
-
-
-@njit(cache=True, nogil=True)
-def _observe(y, place, c, s, wind_h, wind_t, has_wind, n_prev, e_prev) -> tuple:
-    """The reported angles of a state at its place (module docstring), before unwrapping.
-
-    Returns (has_airspeed, alpha in (-pi, pi], oriented plane normal, attitude in (-pi, pi],
-    horizontal heading e_h, signed sin(alpha)); without airspeed alpha is meaningless and the
-    caller keeps its previous value.
-    """
-    height, climb, ux, uy, uz = place
-    vx = y[3]
-    vy = y[4]
-    vz = y[5]
-    # atan2 takes unnormalised sides: b need not be normalised for either angle
-    bx = y[6]
-    by = y[7]
-    bz = y[8]
-    # attitude against the horizontal part of the Earth-relative velocity
-    hx = vx - climb * ux
-    hy = vy - climb * uy
-    hz = vz - climb * uz
-    horizontal_sq = hx * hx + hy * hy + hz * hz
-    if horizontal_sq >= _MIN_HORIZONTAL_SPEED_M_S * _MIN_HORIZONTAL_SPEED_M_S:
-        inv_horizontal = 1.0 / math.sqrt(horizontal_sq)
-        e_h = (hx * inv_horizontal, hy * inv_horizontal, hz * inv_horizontal)
-    else:
-        e_h = e_prev
-    attitude = math.atan2(bx * ux + by * uy + bz * uz, bx * e_h[0] + by * e_h[1] + bz * e_h[2])
-    # air-relative angle of attack, signed by the oriented plane of v_rel and b
-    rx = vx
-    ry = vy
-    rz = vz
-    if has_wind:
-        wind_x, wind_y, wind_z = frame_wind(
-            c[0] + y[0], c[1] + y[1], uz, height, c, s, wind_h, wind_t
-        )
-        rx -= wind_x
-        ry -= wind_y
-        rz -= wind_z
-    scale_sq = (rx * rx + ry * ry + rz * rz) * (bx * bx + by * by + bz * bz)
-    if scale_sq == 0.0:
-        return False, 0.0, n_prev, attitude, e_h, 0.0
-    sx = ry * bz - rz * by  # |v_rel| |b| (v^ x b^)
-    sy = rz * bx - rx * bz
-    sz = rx * by - ry * bx
-    cross = math.sqrt(sx * sx + sy * sy + sz * sz)
-    sign = 1.0 if sx * n_prev[0] + sy * n_prev[1] + sz * n_prev[2] >= 0.0 else -1.0
-    normal = n_prev
-    sin_a = cross / math.sqrt(scale_sq)
-    if sin_a > _MIN_PLANE_SINE:
-        k = sign / cross
-        normal = (k * sx, k * sy, k * sz)
-    cos_side = rx * bx + ry * by + rz * bz
-    return True, math.atan2(sign * cross, cos_side), normal, attitude, e_h, sign * sin_a
-
-
-@njit(cache=True, nogil=True)
-def _release_heading(y, c, s) -> tuple:
-    """The release plane's horizontal axis e = up x n: the attitude's first heading."""
-    height, ux, uy, uz = frame_height_and_up(c[0] + y[0], c[1] + y[1], c[2] + y[2], s)
-    nx = c[C_NORMAL]
-    ny = c[C_NORMAL + 1]
-    nz = c[C_NORMAL + 2]
-    ex = uy * nz - uz * ny
-    ey = uz * nx - ux * nz
-    ez = ux * ny - uy * nx
-    norm = math.sqrt(ex * ex + ey * ey + ez * ez)
-    if norm == 0.0:  # a horizontal-axis normal along up: any horizontal heading
-        return (1.0, 0.0, 0.0) if abs(ux) < 0.9 else (0.0, 1.0, 0.0)
-    return ex / norm, ey / norm, ez / norm
 
 
 @njit(cache=True, nogil=True)
@@ -566,201 +480,4 @@ def integrate_release(
     return status, reason, n_rec
 
 
-# --------------------------------------------------------------------------------------------
-# Array fronts
-# --------------------------------------------------------------------------------------------
-
-
-@njit(cache=True, nogil=True)
-def _state_tuple(y) -> tuple:
-    return (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
-
-
-@njit(cache=True, nogil=True)
-def _release_tuple(c) -> tuple:
-    return (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7])
-
-
-@njit(cache=True, nogil=True)
-def _settings_tuple(s) -> tuple:
-    return (
-        s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10],
-        s[11], s[12], s[13], s[14], s[15], s[16], s[17], s[18], s[19], s[20],
-    )  # fmt: skip
-
-
-@njit(cache=True, nogil=True)
-def integrate_one_3d(
-    y0, c, params, settings, wake, breaks, coef, wind_h, wind_t, has_wind, out, record, rec
-) -> tuple:
-    """Array front of :func:`integrate_release`: y0 (12,), c (N_RELEASE,), params, settings."""
-    return integrate_release(
-        _state_tuple(y0),
-        _release_tuple(c),
-        _params_tuple(params),
-        _settings_tuple(settings),
-        wake,
-        breaks,
-        coef,
-        wind_h,
-        wind_t,
-        has_wind,
-        out,
-        record,
-        rec,
-    )
-
-
-@njit(cache=True, nogil=True)
-def _integrate_row(
-    m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
-) -> None:
-    no_record = np.empty((0, N_RECORD_3D))
-    st, r, _ = integrate_release(
-        _state_tuple(y0[m]),
-        _release_tuple(c[m]),
-        _params_tuple(params[m]),
-        s,
-        wake,
-        breaks,
-        coef,
-        wind_h,
-        wind_t,
-        has_wind,
-        out[m],
-        False,
-        no_record,
-    )
-    status[m] = st
-    reason[m] = r
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def integrate_batch_3d(
-    y0, c, params, settings, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
-) -> None:
-    """Integrate every member of a batch (rows of y0, c and params) in parallel."""
-    s = _settings_tuple(settings)
-    for m in prange(y0.shape[0]):
-        _integrate_row(
-            m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
-        )
-
-
-@njit(cache=True, nogil=True)
-def integrate_batch_3d_serial(
-    y0, c, params, settings, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
-) -> None:
-    """The same as :func:`integrate_batch_3d` on the calling thread only (small batches)."""
-    s = _settings_tuple(settings)
-    for m in range(y0.shape[0]):
-        _integrate_row(
-            m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
-        )
-
-
-@njit(cache=True, nogil=True)
-def tumbling_rhs_array(y, c, params, settings, wake, breaks, coef, wind_h, wind_t, has_wind, dy):
-    """Array front of the right-hand side, for solve_ivp: writes dy, returns the code."""
-    code, f, _ = rhs(
-        _state_tuple(y),
-        _release_tuple(c),
-        _params_tuple(params),
-        _settings_tuple(settings),
-        wake,
-        breaks,
-        coef,
-        wind_h,
-        wind_t,
-        has_wind,
-    )
-    for i in range(N_STATE_3D):
-        dy[i] = f[i]
-    return code
-
-
-@njit(cache=True, nogil=True)
-def state_height(y, c, settings) -> float:
-    """Ellipsoidal height of a state vector (12,) of a member with release constants c, m."""
-    s = _settings_tuple(settings)
-    height, _, _, _ = frame_height_and_up(c[0] + y[0], c[1] + y[1], c[2] + y[2], s)
-    return height
-
-
-# IEEE division: a zero mass gives inf/nan here, and the member then fails on its own.
-@njit(cache=True, nogil=True, error_model="numpy")
-def path_rates(y0, c, params, settings, wake, breaks, coef, wind_h, wind_t, has_wind, out):
-    """The Earth-relative flight-path-angle rate at t = 0 of each member, rad/s.
-
-    gamma'(0) = ((v x dv/dt) . n) / U^2 with n the release plane normal and dv/dt from the
-    full right-hand side at the release state (0 when the speed is 0).
-    """
-    s = _settings_tuple(settings)
-    for m in range(y0.shape[0]):
-        cm = _release_tuple(c[m])
-        _, f, _ = tumbling_rhs(
-            _state_tuple(y0[m]),
-            cm,
-            _params_tuple(params[m]),
-            s,
-            wake,
-            breaks,
-            coef,
-            wind_h,
-            wind_t,
-            has_wind,
-        )
-        vx, vy, vz = y0[m, 3], y0[m, 4], y0[m, 5]
-        speed_sq = vx * vx + vy * vy + vz * vz
-        if speed_sq == 0.0:
-            out[m] = 0.0
-            continue
-        ax, ay, az = f[3], f[4], f[5]
-        nx, ny, nz = cm[C_NORMAL], cm[C_NORMAL + 1], cm[C_NORMAL + 2]
-        out[m] = (
-            (vy * az - vz * ay) * nx + (vz * ax - vx * az) * ny + (vx * ay - vy * ax) * nz
-        ) / speed_sq
-
-
-@njit(cache=True, nogil=True)
-def observe_path(states, c, settings, wind_h, wind_t, has_wind, out) -> None:
-    """The reported angles along states (n, 12) from the release: out (n, 2) = alpha, attitude.
-
-    The same observation and unwrapping as the kernel's, for a resampled trajectory whose
-    first row is the release state.
-    """
-    s = _settings_tuple(settings)
-    cm = _release_tuple(c)
-    n_prev = (cm[C_NORMAL], cm[C_NORMAL + 1], cm[C_NORMAL + 2])
-    e_prev = _release_heading(_state_tuple(states[0]), cm, s)
-    alpha = 0.0
-    attitude = 0.0
-    for k in range(states.shape[0]):
-        y = _state_tuple(states[k])
-        height, ux, uy, uz = frame_height_and_up(c[0] + y[0], c[1] + y[1], c[2] + y[2], s)
-        place = (height, y[3] * ux + y[4] * uy + y[5] * uz, ux, uy, uz)
-        moving, alpha_raw, n_prev, attitude_raw, e_prev, _ = _observe(
-            y, place, cm, s, wind_h, wind_t, has_wind, n_prev, e_prev
-        )
-        if k == 0:
-            alpha = alpha_raw
-            attitude = attitude_raw
-        else:
-            if moving:
-                alpha += _wrap(alpha_raw - _wrap(alpha))
-            attitude += _wrap(attitude_raw - _wrap(attitude))
-        out[k, 0] = alpha
-        out[k, 1] = attitude
-
-
-__all__ = [
-    "HeightCrossing",
-    "integrate_batch_3d",
-    "integrate_batch_3d_serial",
-    "integrate_one_3d",
-    "integrate_release",
-    "observe_path",
-    "path_rates",
-    "state_height",
-    "tumbling_rhs_array",
-]
+__all__ = ["HeightCrossing", "integrate_release"]

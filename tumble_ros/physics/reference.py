@@ -18,8 +18,9 @@ from scipy.integrate import solve_ivp
 from . import layout
 from .fall import FallModel
 from .fall_3d import kernel_inputs
+from .fronts_3d import state_height, tumbling_rhs_array
 from .integrator import GroundImpact, model_rhs
-from .integrator_3d import HeightCrossing, state_height, tumbling_rhs_array
+from .integrator_3d import HeightCrossing
 from .release import Release
 
 
@@ -105,7 +106,7 @@ def reference_release(
 ) -> ReferenceRelease:
     """Integrate one member of a 3-D release with solve_ivp until ground impact.
 
-    The same right-hand side as the 3-D kernel (``integrator_3d.tumbling_rhs_array``), in its
+    The same right-hand side as the 3-D kernel (``fronts_3d.tumbling_rhs_array``), in its
     frame, with the event on the ellipsoidal height (``HeightCrossing``). ``atol`` defaults
     to ``rtol`` times 1e-2 of each component's unit (m, m/s, 1, rad/s).
     """
