@@ -1,8 +1,9 @@
 """Adaptive Dormand-Prince 5(4) integration of one member of the 3-D tumbling body (the kernel).
 
-The same pair, controller and event strategy as the planar kernel (``integrator.py``, whose
-tableau and helpers this reuses), on the 12-component state of ``tumbling.py``: each member has
-its own parameters, release constants, step size and ground event, in compiled code.
+The same pair, controller and event strategy as the planar kernel (``integrator.py``; the pair
+and the interpolant are ``dormand_prince.py``'s), on the 12-component state of ``tumbling.py``:
+each member has its own parameters, release constants, step size and ground event, in compiled
+code.
 
 The ground impact is the downward crossing of the ellipsoidal height ``ground_altitude_m``
 (``HeightCrossing``, the ``solve_ivp`` event protocol). ``dh/dt = v . up`` (the ellipsoid
@@ -25,8 +26,7 @@ from numba import njit
 from .aerodynamics import WAKE_OFF
 from .angles_3d import _observe, _release_heading
 from .atmosphere import TOP_ALTITUDE_M, density_at
-from .earth import EARTH_RATE_RAD_S
-from .integrator import (
+from .dormand_prince import (
     BETA,
     EXPONENT,
     IMPACT_TOLERANCE_M,
@@ -35,8 +35,9 @@ from .integrator import (
     SAFETY,
     _bisect_hermite,
     _hermite,
-    _wrap,
 )
+from .earth import EARTH_RATE_RAD_S
+from .integrator import _wrap
 from .layout import (
     C_NORMAL,
     GEOMETRY_ROUND,

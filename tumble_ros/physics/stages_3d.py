@@ -1,6 +1,6 @@
 """The Dormand-Prince 5(4) stages on the 3-D model's 12-component state (tuples).
 
-One step of the pair (Dormand & Prince 1980; the tableau of ``integrator.py``) with the
+One step of the pair (Dormand & Prince 1980; the tableau of ``dormand_prince.py``) with the
 right-hand side of ``tumbling.py`` inlined into each stage, its embedded error estimate and the
 scaled RMS norm of it; ``integrator_3d.py`` drives the steps. The stages' linear combinations
 have one function per number of terms: multiplying by the tableau's zeros would cost as much as
@@ -13,7 +13,7 @@ import math
 
 from numba import njit
 
-from .integrator import (
+from .dormand_prince import (
     A21,
     A31,
     A32,
