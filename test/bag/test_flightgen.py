@@ -30,8 +30,8 @@ from tumble_ros.forecast.ascent import (
 )
 from tumble_ros.forecast.covariance import local_enu_to_world
 from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.forecast.gnss_readings import geodetic_to_world
 from tumble_ros.forecast.planar_state import body_axis, quaternion_to_matrix
-from tumble_ros.forecast.state_sources import geodetic_to_world
 from tumble_ros.parameters import default_parameters
 from tumble_ros.physics.atmosphere import density
 

@@ -27,16 +27,16 @@ from tumble_ros.bag import tracker_messages as tracker_inputs
 from tumble_ros.bag.io import new_typestore
 from tumble_ros.forecast.covariance import select_state_covariance
 from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.forecast.gnss_converter import GnssStateConverter
 from tumble_ros.forecast.planar_state import StateError, VehicleState, quaternion_to_matrix
-from tumble_ros.forecast.state_history import StateHistory
-from tumble_ros.forecast.state_sources import (
-    Converted,
+from tumble_ros.forecast.simulated_tracker import (
     GnssReadings,
-    GnssStateConverter,
     covariance_6x6,
     gnss_readings,
     world_to_body,
 )
+from tumble_ros.forecast.state_history import StateHistory
+from tumble_ros.forecast.state_sources import Converted
 from tumble_ros.node import conversions
 
 ORIGIN = GeodeticOrigin(5.2394, -52.7685, 0.0)

@@ -22,22 +22,19 @@ from scipy.spatial.transform import Rotation
 
 from tumble_ros.forecast.covariance import select_state_covariance
 from tumble_ros.forecast.geodesy import GeodeticOrigin
-from tumble_ros.forecast.planar_state import StateError, VehicleState, quaternion_to_matrix
-from tumble_ros.forecast.state_history import PoseSample, StateHistory, TwistSample
-from tumble_ros.forecast.state_sources import (
-    Converted,
+from tumble_ros.forecast.gnss_converter import GnssStateConverter
+from tumble_ros.forecast.gnss_readings import (
     EnuVelocityReading,
-    GnssStateConverter,
     ImuReading,
     NavSatReading,
-    covariance_6x6,
     fix_position,
     geodetic_to_world,
-    gnss_readings,
-    odometry_samples,
-    world_to_body,
     world_to_geodetic,
 )
+from tumble_ros.forecast.planar_state import StateError, VehicleState, quaternion_to_matrix
+from tumble_ros.forecast.simulated_tracker import covariance_6x6, gnss_readings, world_to_body
+from tumble_ros.forecast.state_history import PoseSample, StateHistory, TwistSample
+from tumble_ros.forecast.state_sources import Converted, odometry_samples
 
 ORIGIN = GeodeticOrigin(5.2394, -52.7685, 12.0)
 START_S = 1_700_000_000.0

@@ -441,7 +441,7 @@ def test_odometry_pose_in_another_frame_is_refused(tmp_path: Path) -> None:
 
 def test_gnss_fixes_without_a_fix_are_counted_as_dropped(tmp_path: Path) -> None:
     """A bag of fix, velocity and IMU at 10 Hz in which every 10th fix has no fix status."""
-    from tumble_ros.forecast.state_sources import gnss_readings
+    from tumble_ros.forecast.simulated_tracker import gnss_readings
 
     origin = GeodeticOrigin.from_parameters(default_parameters())
     typestore = new_typestore()

@@ -1,4 +1,5 @@
-"""Tracker messages to the readings of :mod:`tumble_ros.forecast.state_sources`: fields only.
+"""Tracker messages to the readings of the state sources (:mod:`tumble_ros.forecast.state_sources`,
+:mod:`tumble_ros.forecast.gnss_readings`): fields only.
 
 ``nav_msgs/Odometry``, ``sensor_msgs/NavSatFix``, ``geometry_msgs/TwistWithCovarianceStamped``
 and ``sensor_msgs/Imu`` are read by attribute (duck typing): rclpy's message classes and the
@@ -14,15 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from tumble_ros.forecast.gnss_readings import EnuVelocityReading, ImuReading, NavSatReading
 from tumble_ros.forecast.planar_state import FloatArray, StateError
-from tumble_ros.forecast.state_sources import (
-    ODOMETRY_TOPIC,
-    Converted,
-    EnuVelocityReading,
-    ImuReading,
-    NavSatReading,
-    odometry_samples,
-)
+from tumble_ros.forecast.state_sources import ODOMETRY_TOPIC, Converted, odometry_samples
 
 
 def _xyz(vector: Any) -> FloatArray:

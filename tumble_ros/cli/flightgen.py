@@ -80,12 +80,8 @@ from tumble_ros.forecast.ascent import (
 )
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.planar_state import quaternion_to_matrix
-from tumble_ros.forecast.state_sources import (
-    STATE_SOURCES,
-    covariance_6x6,
-    gnss_readings,
-    world_to_body,
-)
+from tumble_ros.forecast.simulated_tracker import covariance_6x6, gnss_readings, world_to_body
+from tumble_ros.forecast.state_sources import STATE_SOURCES
 from tumble_ros.parameters import (
     ParameterError,
     ParameterValue,

@@ -7,7 +7,7 @@ shapes the node's ``state.source`` takes, chosen by the topics present (``state`
 twist, in ``child_frame_id``); else ``vehicle/fix`` (sensor_msgs/msg/NavSatFix),
 ``vehicle/fix_velocity`` (geometry_msgs/msg/TwistWithCovarianceStamped) and ``vehicle/imu``
 (sensor_msgs/msg/Imu), converted to poses and world-frame twists exactly as the node does
-(:class:`~tumble_ros.forecast.state_sources.GnssStateConverter`, WGS-84 relative to the world
+(:class:`~tumble_ros.forecast.gnss_converter.GnssStateConverter`, WGS-84 relative to the world
 frame's ``origin``). Each pose is paired with the twist nearest in header stamp, within half the
 median pose step; poses left without one are dropped (and counted, with fixes not used). A twist
 in the body frame is rotated into the world frame with its pose's attitude, as the node does.
@@ -158,8 +158,9 @@ def _gnss_samples(
     """Poses and world-frame twists of GNSS + IMU topics, and the fixes not used."""
     from tumble_ros.bag import tracker_messages as tracker_inputs
     from tumble_ros.bag.io import stamp_to_ns
+    from tumble_ros.forecast.gnss_converter import GnssStateConverter
     from tumble_ros.forecast.planar_state import StateError
-    from tumble_ros.forecast.state_sources import Converted, GnssStateConverter
+    from tumble_ros.forecast.state_sources import Converted
 
     fix_topic, velocity_topic, imu_topic = topics
     for topic, msgtype in zip(topics, (_FIX_TYPE, _FIX_VELOCITY_TYPE, _IMU_TYPE), strict=True):
