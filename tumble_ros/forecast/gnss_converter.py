@@ -55,13 +55,8 @@ from tumble_ros.forecast.planar_state import (
     StateError,
     quaternion_norm_error,
 )
-from tumble_ros.forecast.state_history import (
-    DEFAULT_MAX_SAMPLES,
-    DEFAULT_WINDOW_S,
-    RESTART_AFTER,
-    PoseSample,
-    TwistSample,
-)
+from tumble_ros.forecast.state_history import DEFAULT_MAX_SAMPLES, DEFAULT_WINDOW_S, RESTART_AFTER
+from tumble_ros.forecast.state_samples import PoseSample, TwistSample
 from tumble_ros.forecast.state_sources import (
     FIX_TOPIC,
     FIX_VELOCITY_TOPIC,

@@ -2,7 +2,7 @@
 
 Pose (position and attitude) and twist (velocity and angular velocity) arrive as separate
 samples, each with its own stamp. :class:`StateHistory` pairs them into consistent vehicle states
-and answers "what was the state at instant t?" the way the interface contract says:
+and answers "what was the state at instant t?" as README's Inputs section states:
 
 - a pose is paired with the twist nearest to it in stamp, within ``max_age_s`` (a twist that
   arrives later and is nearer replaces an earlier pairing); the state's stamp is the pose's;
@@ -14,12 +14,9 @@ and answers "what was the state at instant t?" the way the interface contract sa
 - anything else is refused with a reason: no state at all, or none recent enough.
 
 Samples may carry the tracker's covariance (a position covariance with the pose, a velocity
-covariance with the twist); the state at an instant carries the covariance of the samples used:
-a sample's own (a body-frame velocity covariance rotated into the world frame with the pose's
-attitude, as the velocity is), the linear interpolation of the two samples' covariances between
-them, and for a propagated state the position covariance grown with the velocity's,
-``P + dt^2 Pv`` (position and velocity errors taken as independent: the cross-covariance, which
-no message in use carries, is left out).
+covariance with the twist); the state at an instant carries the covariance of the samples used
+(:mod:`tumble_ros.forecast.state_at_instant`). The samples are
+:mod:`tumble_ros.forecast.state_samples`'s.
 
 Input that is usable but unusual is taken as well as it can be and said (the note returned by
 :meth:`StateHistory.add_pose` and :meth:`StateHistory.add_twist`, for the caller's log line and
@@ -40,25 +37,21 @@ import bisect
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Literal, TypeVar
+from typing import TypeVar
 
-import numpy as np
-from numpy.typing import ArrayLike
-
-from tumble_ros.forecast.covariance import check_covariance, rotate_covariance
 from tumble_ros.forecast.planar_state import (
-    FloatArray,
-    StateError,
     VehicleState,
-    body_to_world,
     interpolate_states,
     propagate_ballistic,
-    quaternion_to_matrix,
 )
-
-LookupMethod = Literal["sample", "interpolated", "propagated"]
-Unavailable = Literal["no_state", "stale_state"]
+from tumble_ros.forecast.state_at_instant import (
+    PosePair,
+    StateAtInstant,
+    StateUnavailableError,
+    nearest_paired,
+    state_at,
+)
+from tumble_ros.forecast.state_samples import PoseSample, TwistSample, finite_stamp
 
 DEFAULT_WINDOW_S = 10.0
 """How far behind the newest pose the history reaches, s."""
@@ -69,254 +62,6 @@ DEFAULT_MAX_SAMPLES = 2000
 RESTART_AFTER = 2
 """Consecutive samples, more than ``window_s`` from the newest and within ``window_s`` of each
 other, that make the history restart from them (a clock jump, not one stray stamp)."""
-
-_MIN_QUATERNION_NORM = 1e-12
-
-
-def _finite_vector(value: ArrayLike, name: str, size: int) -> FloatArray:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise StateError(f"{name} is not numeric: {value!r}") from exc
-    if array.shape != (size,):
-        raise StateError(f"{name} must have shape ({size},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise StateError(f"{name} is not finite: {array.tolist()}")
-    array.setflags(write=False)
-    return array
-
-
-def _usable_covariance(value: ArrayLike | None, name: str) -> FloatArray | None:
-    """A covariance a sample can carry: None, or a usable 3x3 (read-only, symmetrised)."""
-    if value is None:
-        return None
-    check = check_covariance(value, name)
-    if check.matrix is None:
-        raise StateError(check.reason)
-    return check.matrix
-
-
-def _finite_stamp(stamp_s: float) -> float:
-    try:
-        stamp = float(stamp_s)
-    except (TypeError, ValueError) as exc:
-        raise StateError(f"stamp_s is not a number: {stamp_s!r}") from exc
-    if not math.isfinite(stamp):
-        raise StateError(f"stamp_s is not finite: {stamp}")
-    return stamp
-
-
-@dataclass(frozen=True, eq=False)
-class PoseSample:
-    """One pose of the vehicle's centre of mass in the world frame.
-
-    Attributes
-    ----------
-    stamp_s : float
-        Time of the sample, s (ROS clock).
-    position_m : numpy.ndarray, shape (3,)
-        Position, world frame, m.
-    orientation_xyzw : numpy.ndarray, shape (4,)
-        Body attitude, quaternion (x, y, z, w) rotating body vectors into the world frame.
-    position_covariance_m2 : numpy.ndarray, shape (3, 3), or None
-        Covariance of the position, world frame, m^2 (usable: checked by
-        :func:`~tumble_ros.forecast.covariance.check_covariance`); None when not known.
-    covariance_note : str or None
-        Why there is no covariance (absent or bad in the message), for the audit record.
-
-    Raises
-    ------
-    StateError
-        If a field is not finite, has the wrong shape, the quaternion is zero (or so large
-        that its norm overflows), or the covariance is not usable.
-    """
-
-    stamp_s: float
-    position_m: FloatArray
-    orientation_xyzw: FloatArray
-    position_covariance_m2: FloatArray | None = None
-    covariance_note: str | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "stamp_s", _finite_stamp(self.stamp_s))
-        object.__setattr__(self, "position_m", _finite_vector(self.position_m, "position_m", 3))
-        orientation = _finite_vector(self.orientation_xyzw, "orientation_xyzw", 4)
-        norm = float(np.linalg.norm(orientation))
-        if norm <= _MIN_QUATERNION_NORM:
-            raise StateError(f"orientation_xyzw is a zero quaternion: {orientation.tolist()}")
-        if not math.isfinite(norm):  # its square overflows: normalising it would give zero
-            raise StateError(f"orientation_xyzw is too large to normalise: {orientation.tolist()}")
-        object.__setattr__(self, "orientation_xyzw", orientation)
-        object.__setattr__(
-            self,
-            "position_covariance_m2",
-            _usable_covariance(self.position_covariance_m2, "position_covariance_m2"),
-        )
-
-
-@dataclass(frozen=True, eq=False)
-class TwistSample:
-    """One twist of the vehicle.
-
-    Attributes
-    ----------
-    stamp_s : float
-        Time of the sample, s (ROS clock).
-    linear_m_s : numpy.ndarray, shape (3,)
-        Velocity of the centre of mass, m/s, in the world frame or the body frame.
-    angular_rad_s : numpy.ndarray, shape (3,)
-        Angular velocity, rad/s, in the same frame.
-    in_body_frame : bool
-        True when both vectors are expressed in the body frame (rotated into the world frame with
-        the attitude of the paired pose).
-    linear_covariance_m2_s2 : numpy.ndarray, shape (3, 3), or None
-        Covariance of the linear velocity, (m/s)^2, in the frame of ``linear_m_s`` (usable);
-        None when not known.
-    covariance_note : str or None
-        Why there is no covariance (absent or bad in the message), for the audit record.
-
-    Raises
-    ------
-    StateError
-        If a field is not finite or has the wrong shape, or the covariance is not usable.
-    """
-
-    stamp_s: float
-    linear_m_s: FloatArray
-    angular_rad_s: FloatArray
-    in_body_frame: bool = False
-    linear_covariance_m2_s2: FloatArray | None = None
-    covariance_note: str | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "stamp_s", _finite_stamp(self.stamp_s))
-        object.__setattr__(self, "linear_m_s", _finite_vector(self.linear_m_s, "linear_m_s", 3))
-        object.__setattr__(
-            self, "angular_rad_s", _finite_vector(self.angular_rad_s, "angular_rad_s", 3)
-        )
-        object.__setattr__(self, "in_body_frame", bool(self.in_body_frame))
-        object.__setattr__(
-            self,
-            "linear_covariance_m2_s2",
-            _usable_covariance(self.linear_covariance_m2_s2, "linear_covariance_m2_s2"),
-        )
-
-
-@dataclass(eq=False)
-class _Entry:
-    """A pose and the twist paired with it (None until one arrives within max_age_s)."""
-
-    pose: PoseSample
-    twist: TwistSample | None = None
-    _state: VehicleState | None = field(default=None, repr=False)
-
-    @property
-    def stamp_s(self) -> float:
-        return self.pose.stamp_s
-
-    def pair(self, twist: TwistSample) -> None:
-        self.twist = twist
-        self._state = None
-
-    def state(self) -> VehicleState:
-        """The vehicle state of this pair, world frame, stamped with the pose's stamp."""
-        if self._state is None:
-            twist = self.twist
-            assert twist is not None  # only paired entries are turned into states
-            velocity, omega = twist.linear_m_s, twist.angular_rad_s
-            if twist.in_body_frame:
-                velocity = body_to_world(self.pose.orientation_xyzw, velocity)
-                omega = body_to_world(self.pose.orientation_xyzw, omega)
-            self._state = VehicleState(
-                stamp_s=self.pose.stamp_s,
-                position_m=self.pose.position_m,
-                velocity_m_s=velocity,
-                orientation_xyzw=self.pose.orientation_xyzw,
-                angular_velocity_rad_s=omega,
-            )
-        return self._state
-
-    def covariances(self) -> tuple[FloatArray | None, FloatArray | None]:
-        """Position (m^2) and velocity ((m/s)^2) covariances of this pair, world frame."""
-        twist = self.twist
-        assert twist is not None
-        velocity = twist.linear_covariance_m2_s2
-        if velocity is not None and twist.in_body_frame:
-            velocity = rotate_covariance(velocity, quaternion_to_matrix(self.pose.orientation_xyzw))
-        return self.pose.position_covariance_m2, velocity
-
-    def covariance_notes(self) -> tuple[str, ...]:
-        """Why the pose or the twist carries no covariance, as the samples say."""
-        assert self.twist is not None
-        notes = (self.pose.covariance_note, self.twist.covariance_note)
-        return tuple(note for note in notes if note)
-
-    def age_s(self, stamp_s: float) -> float:
-        """The larger distance in time of the pose's and the twist's stamps from ``stamp_s``."""
-        assert self.twist is not None
-        return max(abs(self.pose.stamp_s - stamp_s), abs(self.twist.stamp_s - stamp_s))
-
-
-@dataclass(frozen=True, eq=False)
-class StateAtInstant:
-    """The vehicle state at a requested instant, and how it was obtained.
-
-    Attributes
-    ----------
-    state : VehicleState
-        The state at ``stamp_s`` (world frame).
-    stamp_s : float
-        The requested instant, s.
-    method : {'sample', 'interpolated', 'propagated'}
-        A sample at that very stamp, interpolation between the two bracketing states, or
-        ballistic propagation from the nearest state.
-    pose_stamps_s : tuple of float
-        Stamps of the poses used (one or two), s.
-    twist_stamps_s : tuple of float
-        Stamps of the twists used (one or two), s.
-    twist_in_body_frame : bool
-        Whether any twist used was expressed in the body frame.
-    age_s : float
-        The largest distance in time between a sample used and ``stamp_s``, s.
-    position_covariance_m2 : numpy.ndarray, shape (3, 3), or None
-        Covariance of ``state.position_m``, world frame, m^2: the sample's; interpolated between
-        two (None unless both have one); propagated as ``P + dt^2 Pv`` (``P`` alone when the
-        velocity covariance is not known). None when not known.
-    velocity_covariance_m2_s2 : numpy.ndarray, shape (3, 3), or None
-        Covariance of ``state.velocity_m_s``, world frame, (m/s)^2; the sample's, or
-        interpolated between two (None unless both have one). None when not known.
-    covariance_notes : tuple of str
-        Why a sample used carries no covariance (absent or bad in its message).
-    """
-
-    state: VehicleState
-    stamp_s: float
-    method: LookupMethod
-    pose_stamps_s: tuple[float, ...]
-    twist_stamps_s: tuple[float, ...]
-    twist_in_body_frame: bool
-    age_s: float
-    position_covariance_m2: FloatArray | None = None
-    velocity_covariance_m2_s2: FloatArray | None = None
-    covariance_notes: tuple[str, ...] = ()
-
-
-class StateUnavailableError(StateError):
-    """No usable state at the requested instant.
-
-    Attributes
-    ----------
-    status : {'no_state', 'stale_state'}
-        ``no_state`` when there is no pose/twist pair at all, ``stale_state`` when the nearest is
-        further than ``max_age_s`` from the instant.
-    reason : str
-        Why, for a log line and the audit record.
-    """
-
-    def __init__(self, status: Unavailable, reason: str) -> None:
-        super().__init__(reason)
-        self.status: Unavailable = status
-        self.reason = reason
 
 
 class StateHistory:
@@ -350,7 +95,7 @@ class StateHistory:
             raise ValueError(f"max_samples must be at least 2, got {max_samples!r}")
         self.max_age_s = max_age_s
         self.window_s = float(window_s)
-        self._entries: deque[_Entry] = deque(maxlen=int(max_samples))
+        self._entries: deque[PosePair] = deque(maxlen=int(max_samples))
         self._twists: deque[TwistSample] = deque(maxlen=int(max_samples))
         self.poses_received = 0
         self.twists_received = 0
@@ -450,7 +195,7 @@ class StateHistory:
 
     def _insert_pose(self, pose: PoseSample) -> list[str]:
         notes = []
-        entry = _Entry(pose)
+        entry = PosePair(pose)
         twist = self._nearest_twist(pose.stamp_s)
         if twist is not None:
             entry.pair(twist)
@@ -570,26 +315,26 @@ class StateHistory:
         StateError
             If ``stamp_s`` is not finite.
         """
-        stamp = _finite_stamp(stamp_s)
+        stamp = finite_stamp(stamp_s)
         entries = self._entries
         index = bisect.bisect_right(entries, stamp, key=_entry_stamp)
-        before = _nearest_paired(entries, range(index - 1, -1, -1))
-        after = _nearest_paired(entries, range(index, len(entries)))
+        before = nearest_paired(entries, range(index - 1, -1, -1))
+        after = nearest_paired(entries, range(index, len(entries)))
         if before is None and after is None:
             raise StateUnavailableError("no_state", self._no_state_reason())
         limit = self._max_age_s
         if before is not None and before.stamp_s == stamp and before.age_s(stamp) <= limit:
-            return _result(stamp, "sample", before.state(), (before,))
+            return state_at(stamp, "sample", before.state(), (before,))
         before_ok = before is not None and before.age_s(stamp) <= limit
         after_ok = after is not None and after.age_s(stamp) <= limit
         if before is not None and after is not None and before_ok and after_ok:
             state = interpolate_states(before.state(), after.state(), stamp)
-            return _result(stamp, "interpolated", state, (before, after))
+            return state_at(stamp, "interpolated", state, (before, after))
         usable = [e for e, ok in ((before, before_ok), (after, after_ok)) if ok and e is not None]
         if usable:
             nearest = min(usable, key=lambda e: e.age_s(stamp))
             state = propagate_ballistic(nearest.state(), stamp)
-            return _result(stamp, "propagated", state, (nearest,))
+            return state_at(stamp, "propagated", state, (nearest,))
         raise StateUnavailableError("stale_state", self._stale_reason(stamp, before, after))
 
     # -- internals ---------------------------------------------------------------------
@@ -632,7 +377,7 @@ class StateHistory:
             return "no twist received yet (poses only)"
         return f"no pose has a twist within state.max_age_s = {self._max_age_s:g} s of its stamp"
 
-    def _stale_reason(self, stamp_s: float, before: _Entry | None, after: _Entry | None) -> str:
+    def _stale_reason(self, stamp_s: float, before: PosePair | None, after: PosePair | None) -> str:
         limit = self._max_age_s
         if stamp_s <= 0.0 and before is None and after is not None:
             return (
@@ -652,7 +397,7 @@ class StateHistory:
         )
 
 
-def _entry_stamp(entry: _Entry) -> float:
+def _entry_stamp(entry: PosePair) -> float:
     return entry.stamp_s
 
 
@@ -660,7 +405,7 @@ def _twist_stamp(twist: TwistSample) -> float:
     return twist.stamp_s
 
 
-_Held = TypeVar("_Held", "_Entry", TwistSample)
+_Held = TypeVar("_Held", PosePair, TwistSample)
 
 
 def _insert_sorted(
@@ -687,55 +432,16 @@ def _insert_sorted(
     return note
 
 
-def _nearest_paired(entries: deque[_Entry], indices: range) -> _Entry | None:
-    for i in indices:
-        if entries[i].twist is not None:
-            return entries[i]
-    return None
-
-
-def _lerp_covariance(
-    earlier: FloatArray | None, later: FloatArray | None, fraction: float
-) -> FloatArray | None:
-    if earlier is None or later is None:
-        return None
-    return np.asarray(earlier + fraction * (later - earlier))
-
-
-def _covariances(
-    stamp_s: float, method: LookupMethod, used: tuple[_Entry, ...]
-) -> tuple[FloatArray | None, FloatArray | None]:
-    """The covariances of the state at ``stamp_s`` from the samples used (module docstring)."""
-    position, velocity = used[0].covariances()
-    if method == "interpolated":
-        later_position, later_velocity = used[1].covariances()
-        span = used[1].stamp_s - used[0].stamp_s
-        fraction = 0.0 if span == 0.0 else (stamp_s - used[0].stamp_s) / span
-        return (
-            _lerp_covariance(position, later_position, fraction),
-            _lerp_covariance(velocity, later_velocity, fraction),
-        )
-    if method == "propagated" and position is not None and velocity is not None:
-        dt = stamp_s - used[0].stamp_s
-        position = np.asarray(position + dt * dt * velocity)
-    return position, velocity
-
-
-def _result(
-    stamp_s: float, method: LookupMethod, state: VehicleState, used: tuple[_Entry, ...]
-) -> StateAtInstant:
-    twists = [entry.twist for entry in used if entry.twist is not None]
-    position_covariance, velocity_covariance = _covariances(stamp_s, method, used)
-    notes = dict.fromkeys(note for entry in used for note in entry.covariance_notes())
-    return StateAtInstant(
-        state=state,
-        stamp_s=stamp_s,
-        method=method,
-        pose_stamps_s=tuple(entry.stamp_s for entry in used),
-        twist_stamps_s=tuple(twist.stamp_s for twist in twists),
-        twist_in_body_frame=any(twist.in_body_frame for twist in twists),
-        age_s=max(entry.age_s(stamp_s) for entry in used),
-        position_covariance_m2=position_covariance,
-        velocity_covariance_m2_s2=velocity_covariance,
-        covariance_notes=tuple(notes),
-    )
+# PoseSample, TwistSample, StateAtInstant and StateUnavailableError are defined in
+# state_samples and state_at_instant; they are part of the history's interface (what it takes
+# and what it answers), so they are importable from here too.
+__all__ = [
+    "DEFAULT_MAX_SAMPLES",
+    "DEFAULT_WINDOW_S",
+    "RESTART_AFTER",
+    "PoseSample",
+    "StateAtInstant",
+    "StateHistory",
+    "StateUnavailableError",
+    "TwistSample",
+]

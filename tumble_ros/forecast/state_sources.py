@@ -45,10 +45,7 @@ from tumble_ros.forecast.planar_state import (
     StateError,
     quaternion_norm_error,
 )
-from tumble_ros.forecast.state_history import (
-    PoseSample,
-    TwistSample,
-)
+from tumble_ros.forecast.state_samples import PoseSample, TwistSample
 
 #: ``sensor_msgs/NavSatStatus.status`` from which a fix is used (STATUS_FIX; SBAS and GBAS
 #: fixes are better still). Below: STATUS_NO_FIX (-1), STATUS_UNKNOWN (-2).

@@ -21,7 +21,7 @@ import numpy as np
 
 from tumble_ros.forecast.covariance import StateCovariance, select_state_covariance
 from tumble_ros.forecast.dispersions import Dispersions
-from tumble_ros.forecast.state_history import StateAtInstant
+from tumble_ros.forecast.state_at_instant import StateAtInstant
 from tumble_ros.forecast.termination import TerminationForecast
 from tumble_ros.forecast.world_fall import EnsembleImpacts, forecast_ensemble
 from tumble_ros.physics.fall import FallModel

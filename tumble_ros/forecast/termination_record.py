@@ -20,7 +20,7 @@ from typing import Any, Literal
 import numpy as np
 
 from tumble_ros.forecast.release_fall import iip_json
-from tumble_ros.forecast.state_history import StateAtInstant
+from tumble_ros.forecast.state_at_instant import StateAtInstant
 from tumble_ros.forecast.termination import TerminationForecast
 from tumble_ros.forecast.termination_queue import TerminationSource
 from tumble_ros.physics.fall import FallForecast, FallModel
