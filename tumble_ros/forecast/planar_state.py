@@ -16,8 +16,9 @@ Conventions
 - Pitch rate theta' = omega . (e x up), with omega in the world frame.
 - A planar point (X, Z) is the world point origin + X e horizontally, at z = Z.
 
-Quaternions are (x, y, z, w), Hamilton convention, rotating body-frame vectors into the world frame,
-as in ``geometry_msgs/Quaternion``. The body +x axis is the longitudinal axis towards the nose.
+The vehicle state is :mod:`tumble_ros.forecast.vehicle_state`'s, the quaternion helpers
+:mod:`tumble_ros.forecast.quaternions`'s and bringing a state to an instant
+:mod:`tumble_ros.forecast.state_propagation`'s; their names are importable from here too.
 """
 
 from __future__ import annotations
@@ -27,288 +28,36 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from tumble_ros.arrays import FloatArray
+from tumble_ros.forecast.quaternions import (
+    QUATERNION_NORM_TOLERANCE,
+    body_axis,
+    body_to_world,
+    quaternion_from_axis,
+    quaternion_from_heading_pitch,
+    quaternion_norm_error,
+    quaternion_to_matrix,
+)
+from tumble_ros.forecast.state_propagation import interpolate_states, propagate_ballistic
+from tumble_ros.forecast.vehicle_state import (
+    StateError,
+    VehicleState,
+    check_state,
+    require_finite,
+    vector_field,
+)
+
 PlaneSource = Literal["velocity", "body_axis", "previous", "east"]
-
-QUATERNION_NORM_TOLERANCE = 1e-3
-"""A quaternion whose norm differs from 1 by more than this is worth a warning (it is still used,
-normalised)."""
 
 MIN_HORIZONTAL_SPEED_M_S = 0.5
 """Below this horizontal speed (m/s) the plane of fall is taken from the body axis."""
 
-_MIN_QUATERNION_NORM = 1e-12
 # Below this the horizontal part of the body axis (or of a previous plane axis) has no direction.
 _MIN_HORIZONTAL_NORM = 1e-9
 _EAST = np.array([1.0, 0.0, 0.0])
 _UP = np.array([0.0, 0.0, 1.0])
-
-
-class StateError(ValueError):
-    """A vehicle state that cannot be turned into initial conditions (non-finite, zero quaternion,
-    wrong shape, inconsistent stamps)."""
-
-
-def _vector_field(value: ArrayLike, name: str, size: int) -> FloatArray:
-    """Return ``value`` as a read-only float64 copy of shape (size,), or raise StateError."""
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise StateError(f"{name} is not numeric: {value!r}") from exc
-    if array.shape != (size,):
-        raise StateError(f"{name} must have shape ({size},), got {array.shape}")
-    array.setflags(write=False)
-    return array
-
-
-def _require_finite(value: FloatArray | float, name: str) -> None:
-    if not np.all(np.isfinite(value)):
-        raise StateError(f"{name} is not finite: {value!r}")
-
-
-@dataclass(frozen=True, eq=False)
-class VehicleState:
-    """State of the vehicle (its centre of mass) in the ENU world frame.
-
-    The arrays are stored as read-only float64 copies. Equality is identity (``eq=False``): numpy
-    arrays have no single truth value, so a field-wise ``==`` would be meaningless.
-
-    Attributes
-    ----------
-    stamp_s : float
-        Time of the state, s (ROS clock).
-    position_m : numpy.ndarray, shape (3,)
-        Position in the world frame, m.
-    velocity_m_s : numpy.ndarray, shape (3,)
-        Velocity in the world frame, m/s.
-    orientation_xyzw : numpy.ndarray, shape (4,)
-        Body attitude, quaternion (x, y, z, w) rotating body vectors into the world frame; body +x
-        is the longitudinal axis towards the nose. Need not be exactly unit.
-    angular_velocity_rad_s : numpy.ndarray, shape (3,)
-        Angular velocity in the world frame, rad/s.
-
-    Raises
-    ------
-    StateError
-        If an array has the wrong shape or is not numeric. Finiteness is checked where the state is
-        used (`check_state`), so that a bad sample can be constructed, logged and refused.
-    """
-
-    stamp_s: float
-    position_m: FloatArray
-    velocity_m_s: FloatArray
-    orientation_xyzw: FloatArray
-    angular_velocity_rad_s: FloatArray
-
-    def __post_init__(self) -> None:
-        try:
-            stamp = float(self.stamp_s)
-        except (TypeError, ValueError) as exc:
-            raise StateError(f"stamp_s is not a number: {self.stamp_s!r}") from exc
-        object.__setattr__(self, "stamp_s", stamp)
-        for name, size in (
-            ("position_m", 3),
-            ("velocity_m_s", 3),
-            ("orientation_xyzw", 4),
-            ("angular_velocity_rad_s", 3),
-        ):
-            object.__setattr__(self, name, _vector_field(getattr(self, name), name, size))
-
-
-def check_state(state: VehicleState) -> None:
-    """Check that a vehicle state is usable.
-
-    Parameters
-    ----------
-    state : VehicleState
-        The state to check.
-
-    Raises
-    ------
-    StateError
-        Naming the first field that is not finite, or a zero quaternion.
-    """
-    _require_finite(state.stamp_s, "stamp_s")
-    _require_finite(state.position_m, "position_m")
-    _require_finite(state.velocity_m_s, "velocity_m_s")
-    _require_finite(state.orientation_xyzw, "orientation_xyzw")
-    _require_finite(state.angular_velocity_rad_s, "angular_velocity_rad_s")
-    if np.linalg.norm(state.orientation_xyzw) <= _MIN_QUATERNION_NORM:
-        raise StateError(f"orientation_xyzw is a zero quaternion: {state.orientation_xyzw!r}")
-
-
-# --------------------------------------------------------------------------------------------
-# Quaternion helpers
-# --------------------------------------------------------------------------------------------
-
-
-def quaternion_norm_error(q_xyzw: ArrayLike) -> FloatArray:
-    """How far a quaternion's norm is from 1.
-
-    Parameters
-    ----------
-    q_xyzw : array_like, shape (..., 4)
-        Quaternion(s) (x, y, z, w).
-
-    Returns
-    -------
-    numpy.ndarray, shape (...)
-        | ||q|| - 1 |, dimensionless. Compare with `QUATERNION_NORM_TOLERANCE` to decide whether
-        to warn that the attitude was normalised.
-    """
-    q = np.asarray(q_xyzw, dtype=np.float64)
-    return np.asarray(np.abs(np.linalg.norm(q, axis=-1) - 1.0))
-
-
-def _normalised_quaternion(q_xyzw: ArrayLike) -> FloatArray:
-    q = np.asarray(q_xyzw, dtype=np.float64)
-    if q.shape[-1:] != (4,):
-        raise StateError(f"orientation_xyzw must have shape (..., 4), got {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise StateError(f"orientation_xyzw is not finite: {q!r}")
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm <= _MIN_QUATERNION_NORM):
-        raise StateError(f"orientation_xyzw is a zero quaternion: {q!r}")
-    return np.asarray(q / norm)
-
-
-def quaternion_to_matrix(q_xyzw: ArrayLike) -> FloatArray:
-    """Rotation matrix of a quaternion, normalising it first.
-
-    Parameters
-    ----------
-    q_xyzw : array_like, shape (..., 4)
-        Quaternion(s) (x, y, z, w), rotating body vectors into the world frame. Any non-zero norm
-        is accepted; use `quaternion_norm_error` to detect a badly normalised one.
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 3, 3)
-        R such that v_world = R @ v_body. Its columns are the body axes in the world frame.
-
-    Raises
-    ------
-    StateError
-        If the quaternion is not finite or is zero.
-    """
-    x, y, z, w = np.moveaxis(_normalised_quaternion(q_xyzw), -1, 0)
-    matrix = np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
-    return np.asarray(matrix)
-
-
-def body_axis(q_xyzw: ArrayLike) -> FloatArray:
-    """The body's longitudinal axis (body +x, towards the nose) in the world frame.
-
-    Parameters
-    ----------
-    q_xyzw : array_like, shape (..., 4)
-        Body attitude, quaternion (x, y, z, w).
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 3)
-        Unit vector, world frame.
-    """
-    return np.asarray(quaternion_to_matrix(q_xyzw)[..., :, 0])
-
-
-def body_to_world(q_xyzw: ArrayLike, vector_body: ArrayLike) -> FloatArray:
-    """Rotate a body-frame vector into the world frame.
-
-    Used for a twist expressed in the body frame: both its linear and angular parts rotate this way.
-
-    Parameters
-    ----------
-    q_xyzw : array_like, shape (..., 4)
-        Body attitude, quaternion (x, y, z, w).
-    vector_body : array_like, shape (..., 3)
-        Vector in the body frame (any unit, e.g. m/s or rad/s).
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 3)
-        The same vector in the world frame, same unit.
-    """
-    vector = np.asarray(vector_body, dtype=np.float64)
-    return np.asarray(np.einsum("...ij,...j->...i", quaternion_to_matrix(q_xyzw), vector))
-
-
-def _quaternion_multiply(p: FloatArray, q: FloatArray) -> FloatArray:
-    """Hamilton product p q of (x, y, z, w) quaternions (broadcasting)."""
-    px, py, pz, pw = np.moveaxis(p, -1, 0)
-    qx, qy, qz, qw = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-            pw * qw - px * qx - py * qy - pz * qz,
-        ],
-        axis=-1,
-    )
-
-
-def quaternion_from_heading_pitch(heading_rad: ArrayLike, pitch_rad: ArrayLike) -> FloatArray:
-    """Attitude of a body pointing at a heading and pitch, with zero roll.
-
-    The body +x axis ends up along (cos theta cos psi, cos theta sin psi, sin theta). In ROS
-    roll-pitch-yaw terms this is yaw = psi, pitch = -theta (REP-103 pitch is positive nose-down
-    about the body +y axis), roll = 0.
-
-    Parameters
-    ----------
-    heading_rad : array_like
-        Heading psi, rad: ENU yaw of the body axis, from east counter-clockwise.
-    pitch_rad : array_like
-        Pitch attitude theta, rad, positive nose-up. Any value (a tumbling body goes round).
-
-    Returns
-    -------
-    numpy.ndarray, shape (broadcast of the inputs, 4)
-        Unit quaternions (x, y, z, w).
-    """
-    psi, theta = np.broadcast_arrays(
-        np.asarray(heading_rad, dtype=np.float64), np.asarray(pitch_rad, dtype=np.float64)
-    )
-    zeros = np.zeros_like(psi)
-    yaw = np.stack([zeros, zeros, np.sin(psi / 2), np.cos(psi / 2)], axis=-1)
-    pitch = np.stack([zeros, np.sin(-theta / 2), zeros, np.cos(-theta / 2)], axis=-1)
-    # Intrinsic yaw then pitch: R = Rz(psi) Ry(-theta).
-    return _quaternion_multiply(yaw, pitch)
-
-
-def quaternion_from_axis(axes: ArrayLike) -> FloatArray:
-    """Attitudes of body axes with zero roll: body +x along each axis.
-
-    Parameters
-    ----------
-    axes : array_like, shape (n, 3)
-        Body axes in the world frame (need not be unit; not zero).
-
-    Returns
-    -------
-    numpy.ndarray, shape (n, 4)
-        Unit quaternions (x, y, z, w): heading atan2(a_y, a_x), pitch atan2(a_z, horizontal
-        length), zero roll (`quaternion_from_heading_pitch`).
-    """
-    a = np.atleast_2d(np.asarray(axes, dtype=np.float64))
-    heading = np.arctan2(a[:, 1], a[:, 0])
-    pitch = np.arctan2(a[:, 2], np.hypot(a[:, 0], a[:, 1]))
-    return quaternion_from_heading_pitch(heading, pitch)
-
-
-# --------------------------------------------------------------------------------------------
-# The plane of fall
-# --------------------------------------------------------------------------------------------
 
 
 def wrap_angle_rad(angle_rad: ArrayLike) -> FloatArray:
@@ -396,8 +145,8 @@ def _plane_axis(
     if length >= _MIN_HORIZONTAL_NORM:
         return unit, "body_axis"
     if previous_axis is not None:
-        previous = _vector_field(previous_axis, "previous_axis", 3)
-        _require_finite(previous, "previous_axis")
+        previous = vector_field(previous_axis, "previous_axis", 3)
+        require_finite(previous, "previous_axis")
         unit, length = _unit_horizontal(previous)
         if length >= _MIN_HORIZONTAL_NORM:
             return unit, "previous"
@@ -513,113 +262,27 @@ def planar_attitude_to_quaternion(planar: PlanarState, attitude_rad: ArrayLike) 
     return quaternion_from_heading_pitch(planar.heading_rad, attitude_rad)
 
 
-# --------------------------------------------------------------------------------------------
-# Bringing a state to the termination instant
-# --------------------------------------------------------------------------------------------
-
-
-def propagate_ballistic(state: VehicleState, to_stamp_s: float) -> VehicleState:
-    """Bring a state to another instant along a straight line.
-
-    Position += v dt; velocity, attitude and angular velocity unchanged. This is the contract's rule
-    for the short gap between the latest sample and the termination instant.
-
-    Parameters
-    ----------
-    state : VehicleState
-        The latest state.
-    to_stamp_s : float
-        Target time, s (earlier or later than ``state.stamp_s``).
-
-    Returns
-    -------
-    VehicleState
-        The state at ``to_stamp_s``.
-
-    Raises
-    ------
-    StateError
-        If the state or ``to_stamp_s`` is not finite, or the quaternion is zero.
-    """
-    check_state(state)
-    _require_finite(to_stamp_s, "to_stamp_s")
-    dt = float(to_stamp_s) - state.stamp_s
-    return VehicleState(
-        stamp_s=float(to_stamp_s),
-        position_m=state.position_m + state.velocity_m_s * dt,
-        velocity_m_s=state.velocity_m_s,
-        orientation_xyzw=state.orientation_xyzw,
-        angular_velocity_rad_s=state.angular_velocity_rad_s,
-    )
-
-
-def _slerp(q0: FloatArray, q1: FloatArray, fraction: float) -> FloatArray:
-    """Shortest-arc spherical interpolation of unit quaternions."""
-    dot = float(q0 @ q1)
-    if dot < 0.0:  # q and -q are the same attitude: take the short way round
-        q1, dot = -q1, -dot
-    if dot > 1.0 - 1e-12:
-        blended = q0 + fraction * (q1 - q0)
-        return np.asarray(blended / np.linalg.norm(blended))
-    angle = math.acos(dot)
-    blended = (math.sin((1.0 - fraction) * angle) * q0 + math.sin(fraction * angle) * q1) / (
-        math.sin(angle)
-    )
-    return np.asarray(blended / np.linalg.norm(blended))
-
-
-def interpolate_states(earlier: VehicleState, later: VehicleState, stamp_s: float) -> VehicleState:
-    """The state at an instant between two samples.
-
-    Position, velocity and angular velocity are interpolated linearly, the attitude by slerp along
-    the shorter arc (both quaternions normalised first).
-
-    Parameters
-    ----------
-    earlier, later : VehicleState
-        Two samples with ``earlier.stamp_s <= later.stamp_s``.
-    stamp_s : float
-        Time of the wanted state, s, within [earlier.stamp_s, later.stamp_s]. To go beyond the
-        latest sample use `propagate_ballistic`.
-
-    Returns
-    -------
-    VehicleState
-        The interpolated state, stamped ``stamp_s``; its quaternion is unit.
-
-    Raises
-    ------
-    StateError
-        If a state or ``stamp_s`` is not finite, a quaternion is zero, the samples are out of order,
-        or ``stamp_s`` lies outside them.
-    """
-    check_state(earlier)
-    check_state(later)
-    _require_finite(stamp_s, "stamp_s")
-    stamp = float(stamp_s)
-    if later.stamp_s < earlier.stamp_s:
-        raise StateError(
-            f"samples out of order: earlier.stamp_s {earlier.stamp_s} > later.stamp_s "
-            f"{later.stamp_s}"
-        )
-    if not earlier.stamp_s <= stamp <= later.stamp_s:
-        raise StateError(
-            f"stamp_s {stamp} is outside the samples [{earlier.stamp_s}, {later.stamp_s}]"
-        )
-    span = later.stamp_s - earlier.stamp_s
-    fraction = 0.0 if span == 0.0 else (stamp - earlier.stamp_s) / span
-
-    def lerp(a: FloatArray, b: FloatArray) -> FloatArray:
-        return np.asarray(a + fraction * (b - a))
-
-    return VehicleState(
-        stamp_s=stamp,
-        position_m=lerp(earlier.position_m, later.position_m),
-        velocity_m_s=lerp(earlier.velocity_m_s, later.velocity_m_s),
-        orientation_xyzw=_slerp(
-            _normalised_quaternion(earlier.orientation_xyzw),
-            _normalised_quaternion(later.orientation_xyzw),
-            fraction,
-        ),
-        angular_velocity_rad_s=lerp(earlier.angular_velocity_rad_s, later.angular_velocity_rad_s),
-    )
+# The state, the quaternion helpers and the propagation are defined in vehicle_state,
+# quaternions and state_propagation; the package imports them from here as before.
+__all__ = [
+    "FloatArray",
+    "MIN_HORIZONTAL_SPEED_M_S",
+    "PlanarState",
+    "PlaneSource",
+    "QUATERNION_NORM_TOLERANCE",
+    "StateError",
+    "VehicleState",
+    "body_axis",
+    "body_to_world",
+    "check_state",
+    "interpolate_states",
+    "planar_attitude_to_quaternion",
+    "planar_state",
+    "planar_to_world",
+    "propagate_ballistic",
+    "quaternion_from_axis",
+    "quaternion_from_heading_pitch",
+    "quaternion_norm_error",
+    "quaternion_to_matrix",
+    "wrap_angle_rad",
+]
