@@ -21,7 +21,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from tumble_ros.bag import demo_flight_path, open_bag, stamp_to_ns
-from tumble_ros.cli import flightgen
+from tumble_ros.cli import flight_bag, flightgen
 from tumble_ros.forecast.ascent import (
     AscentError,
     AscentProfile,
@@ -602,7 +602,7 @@ def test_odometry_carries_the_trajectory_with_a_body_twist(
     np.testing.assert_allclose(
         rotation @ [w.x, w.y, w.z], trajectory.angular_velocity_rad_s[k], atol=1e-15
     )
-    position_cov, velocity_cov = flightgen.tracking_covariance(trajectory.position_m[k])
+    position_cov, velocity_cov = flight_bag.tracking_covariance(trajectory.position_m[k])
     pose_cov = np.asarray(odom.pose.covariance).reshape(6, 6)
     np.testing.assert_array_equal(pose_cov[:3, :3], position_cov)
     twist_cov = np.asarray(odom.twist.covariance).reshape(6, 6)[:3, :3]
@@ -633,17 +633,17 @@ def test_gnss_carries_the_trajectory_as_wgs84_and_local_axes(
         attitude, quaternion_to_matrix(trajectory.orientation_xyzw[k]), atol=1e-12
     )
     assert imu.orientation_covariance[0] > 0.0 and imu.linear_acceleration_covariance[0] == -1.0
-    position_cov, _ = flightgen.tracking_covariance(trajectory.position_m[k])
+    position_cov, _ = flight_bag.tracking_covariance(trajectory.position_m[k])
     local_cov = np.asarray(fix.position_covariance).reshape(3, 3)
     np.testing.assert_allclose(axes @ local_cov @ axes.T, position_cov, rtol=1e-12, atol=1e-12)
 
 
 def test_tracking_covariance_grows_with_range() -> None:
-    on_pad, _ = flightgen.tracking_covariance([0.0, 0.0, 25.0])
+    on_pad, _ = flight_bag.tracking_covariance([0.0, 0.0, 25.0])
     # at 25 m the angle term is 5 mm: the floor and the range noise
     np.testing.assert_allclose(np.linalg.eigvalsh(on_pad), [4.0, 4.0, 29.0], atol=1e-4)
     far = np.array([30e3, 0.0, 40e3])  # 50 km
-    position_cov, velocity_cov = flightgen.tracking_covariance(far)
+    position_cov, velocity_cov = flight_bag.tracking_covariance(far)
     line_of_sight = far / 5e4
     # along the line of sight: floor^2 + range^2; across: floor^2 + (0.2 mrad * 50 km)^2
     assert line_of_sight @ position_cov @ line_of_sight == pytest.approx(4.0 + 25.0)
