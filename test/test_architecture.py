@@ -145,6 +145,23 @@ def test_layer_imports_no_forbidden_layer(layer: str) -> None:
     assert violations == []
 
 
+def shared_module_files() -> list[Path]:
+    """The modules directly in tumble_ros/ (the parameter schema, the array types)."""
+    return sorted(p for p in PACKAGE_DIR.glob("*.py") if p.name != "__init__.py")
+
+
+def test_shared_modules_import_no_layer_and_no_ros() -> None:
+    # Every layer, the core included, may import them: they import no layer themselves.
+    assert shared_module_files()
+    violations = [
+        f"{path.relative_to(REPO_ROOT)}:{line}: imports {name}"
+        for path in shared_module_files()
+        for line, name in imported_modules(path)
+        if layer_of(name) in RULES or is_ros_module(name)
+    ]
+    assert violations == []
+
+
 @pytest.mark.parametrize("layer", [layer for layer in existing_layers() if RULES[layer].no_ros])
 def test_layer_imports_no_ros_statically(layer: str) -> None:
     violations = [
