@@ -31,12 +31,11 @@ from foxglove.messages import (
     Timestamp,
     Vector3,
 )
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from tumble_ros.arrays import FloatArray
 from tumble_ros.forecast.geodesy import enu_covariance_to_navsat
 from tumble_ros.report.styles import LABELS, STYLES, limit_state, limit_style, thin_evenly
-
-FloatArray = NDArray[np.float64]
 
 MAX_MAP_POINTS = 300
 """Impact points kept on the map: the Map panel draws each as a marker, so a 10,000-member

@@ -25,10 +25,10 @@ from tumble_ros.forecast.ascent_model import (
     AscentError,
     AscentProfile,
     AscentTrajectory,
+    azimuth_plane_attitude,
     pitch_programme,
     rk4_step,
 )
-from tumble_ros.forecast.planar_state import quaternion_from_heading_pitch
 from tumble_ros.physics.atmosphere import density
 
 
@@ -87,11 +87,9 @@ def simulate_flat(
         [downrange * e_east, downrange * e_north, profile.pad_height_m + height]
     )
     velocity = np.column_stack([v_downrange * e_east, v_downrange * e_north, v_up])
-    heading = math.atan2(e_north, e_east)
-    orientation = quaternion_from_heading_pitch(np.full(count, heading), rows[:, 5])
-    # omega = theta' (e x up), e x up = (e_north, -e_east, 0)
-    angular_velocity = np.column_stack(
-        [rows[:, 6] * e_north, -rows[:, 6] * e_east, np.zeros(count)]
+    # omega = theta' (e x up)
+    orientation, angular_velocity = azimuth_plane_attitude(
+        profile.downrange_unit, rows[:, 5], rows[:, 6]
     )
     return AscentTrajectory(
         time_s=times,

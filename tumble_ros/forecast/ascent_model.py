@@ -16,6 +16,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tumble_ros.arrays import FloatArray
+from tumble_ros.forecast.quaternions import quaternion_from_heading_pitch
+
 #: Standard gravity, m/s^2: the g0 of the specific impulse (a definition, not the model's gravity).
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -24,8 +27,6 @@ MIN_SPEED_M_S = 1.0
 
 #: The Earth models of :class:`AscentProfile`.
 EARTH_MODELS = ("round", "flat")
-
-FloatArray = npt.NDArray[np.float64]
 
 
 class AscentError(ValueError):
@@ -242,6 +243,35 @@ def pitch_programme(t_s: float, profile: AscentProfile) -> tuple[float, float]:
     return 0.5 * math.pi - tilt, -tilt_rate
 
 
+def azimuth_plane_attitude(
+    downrange_unit: tuple[float, float], pitch_rad: FloatArray, pitch_rate_rad_s: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Attitude and angular velocity of a body whose axis turns in the plane of the azimuth.
+
+    Parameters
+    ----------
+    downrange_unit : (float, float)
+        ``e`` = (east, north) components of the unit downrange vector.
+    pitch_rad, pitch_rate_rad_s : numpy.ndarray, shape (N,)
+        The body axis's elevation above the origin's horizon along ``e`` (rad) and its rate
+        (rad/s).
+
+    Returns
+    -------
+    (numpy.ndarray (N, 4), numpy.ndarray (N, 3))
+        Quaternions (x, y, z, w) of heading ``e``, that pitch and zero roll; angular velocity
+        ``pitch' (e x up)``, world frame, rad/s, with ``e x up = (e_north, -e_east, 0)``.
+    """
+    e_east, e_north = downrange_unit
+    count = pitch_rad.shape[0]
+    heading = math.atan2(e_north, e_east)
+    orientation = quaternion_from_heading_pitch(np.full(count, heading), pitch_rad)
+    angular_velocity = np.column_stack(
+        [pitch_rate_rad_s * e_north, -pitch_rate_rad_s * e_east, np.zeros(count)]
+    )
+    return orientation, angular_velocity
+
+
 def rk4_step(rate: Any, t_s: float, state: tuple[float, ...], step_s: float, *context: Any) -> Any:
     """One classical RK4 step of ``rate(t, state, *context)[0]`` from ``state`` at ``t_s``."""
 
@@ -265,6 +295,7 @@ __all__ = [
     "AscentError",
     "AscentProfile",
     "AscentTrajectory",
+    "azimuth_plane_attitude",
     "pitch_programme",
     "rk4_step",
 ]

@@ -34,10 +34,10 @@ from tumble_ros.forecast.ascent_model import (
     AscentError,
     AscentProfile,
     AscentTrajectory,
+    azimuth_plane_attitude,
     pitch_programme,
     rk4_step,
 )
-from tumble_ros.forecast.planar_state import quaternion_from_heading_pitch
 from tumble_ros.physics import earth as wgs84
 from tumble_ros.physics.atmosphere import density_at
 
@@ -233,11 +233,9 @@ def simulate_round(
             t_s < profile.burn_time_s,
             height,
         )
-    heading = math.atan2(e_north, e_east)
-    orientation = quaternion_from_heading_pitch(np.full(count, heading), rows[:, 9])
-    # omega = phi' n, n = e x up = (e_north, -e_east, 0) in world axes
-    angular_velocity = np.column_stack(
-        [rows[:, 10] * e_north, -rows[:, 10] * e_east, np.zeros(count)]
+    # omega = phi' n, n = e x up
+    orientation, angular_velocity = azimuth_plane_attitude(
+        profile.downrange_unit, rows[:, 9], rows[:, 10]
     )
     return AscentTrajectory(
         time_s=times,

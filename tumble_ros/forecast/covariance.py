@@ -32,11 +32,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from tumble_ros.arrays import FloatArray
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 
-FloatArray = NDArray[np.float64]
 CovarianceStatus = Literal["usable", "absent", "bad"]
 CovarianceSource = Literal["message", "parameters"]
 StateCovarianceMode = Literal["auto", "parameters", "message"]

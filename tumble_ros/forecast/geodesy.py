@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 import pymap3d
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from tumble_ros.arrays import FloatArray
 
 # Relative asymmetry of a covariance that is put down to round-off rather than an error upstream.
 _SYMMETRY_RTOL = 1e-9

@@ -21,20 +21,19 @@ from typing import Any
 
 import numpy as np
 import shapely
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from shapely import affinity
 from shapely.geometry import LinearRing, MultiPolygon, Polygon
 from shapely.geometry import box as shapely_box
 from shapely.geometry.polygon import orient
 
+from tumble_ros.arrays import FloatArray
 from tumble_ros.forecast.geodesy import (
     GeodeticOrigin,
     enu_to_geodetic,
     geodetic_to_enu,
     ground_up_m,
 )
-
-FloatArray = NDArray[np.float64]
 
 DEGREE_DECIMALS = 8
 """Decimals kept of a longitude or latitude (1e-8 deg: 1.1 mm of latitude)."""

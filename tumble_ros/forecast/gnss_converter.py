@@ -55,7 +55,12 @@ from tumble_ros.forecast.planar_state import (
     StateError,
     quaternion_norm_error,
 )
-from tumble_ros.forecast.state_history import DEFAULT_MAX_SAMPLES, DEFAULT_WINDOW_S, RESTART_AFTER
+from tumble_ros.forecast.state_history import (
+    DEFAULT_MAX_SAMPLES,
+    DEFAULT_WINDOW_S,
+    RESTART_AFTER,
+    StreamLimits,
+)
 from tumble_ros.forecast.state_samples import PoseSample, TwistSample
 from tumble_ros.forecast.state_sources import (
     FIX_TOPIC,
@@ -111,7 +116,7 @@ def _insert(held: deque[_Stamped], item: _Stamped) -> None:
         held.insert(index, item)
 
 
-class GnssStateConverter:
+class GnssStateConverter(StreamLimits):
     """Fixes, fix velocities and IMU samples, in any order, to pose and twist samples.
 
     See the module docstring for the rules. Not thread-safe (the caller serialises access).
@@ -141,13 +146,8 @@ class GnssStateConverter:
         window_s: float = DEFAULT_WINDOW_S,
         max_samples: int = DEFAULT_MAX_SAMPLES,
     ) -> None:
-        if not (math.isfinite(window_s) and window_s > 0.0):
-            raise ValueError(f"window_s must be finite and > 0, got {window_s!r}")
-        if max_samples < 2:
-            raise ValueError(f"max_samples must be at least 2, got {max_samples!r}")
+        super().__init__(max_age_s, window_s, max_samples)
         self.origin = origin
-        self.max_age_s = max_age_s
-        self.window_s = float(window_s)
         self._imu: deque[_Imu] = deque(maxlen=int(max_samples))
         self._fixes: deque[_Fix] = deque(maxlen=int(max_samples))
         self._waiting_fixes: deque[_Fix] = deque(maxlen=int(max_samples))
@@ -158,17 +158,6 @@ class GnssStateConverter:
         self.imu_refused = 0
         self.given_up = 0
         self.clock_resets = 0
-
-    @property
-    def max_age_s(self) -> float:
-        """The ``state.max_age_s`` limit, s."""
-        return self._max_age_s
-
-    @max_age_s.setter
-    def max_age_s(self, value: float) -> None:
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"max_age_s must be finite and > 0, got {value!r}")
-        self._max_age_s = float(value)
 
     @property
     def waiting(self) -> int:

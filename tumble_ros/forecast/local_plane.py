@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from tumble_ros.arrays import FloatArray
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.physics.earth import (
     WGS84_A_M,
@@ -40,8 +41,6 @@ from tumble_ros.physics.earth import (
     height_and_up,
     origin_ecef,
 )
-
-FloatArray = NDArray[np.float64]
 
 
 @njit(cache=True, nogil=True)

@@ -64,7 +64,45 @@ RESTART_AFTER = 2
 other, that make the history restart from them (a clock jump, not one stray stamp)."""
 
 
-class StateHistory:
+class StreamLimits:
+    """How long and how many stamped samples are held: ``state.max_age_s``, a window, a count.
+
+    Parameters
+    ----------
+    max_age_s : float
+        The ``state.max_age_s`` limit, s (settable; finite and > 0).
+    window_s : float
+        How far behind the newest sample samples are kept, s.
+    max_samples : int
+        Most samples kept per stream (at least 2).
+
+    Raises
+    ------
+    ValueError
+        If a limit is not positive.
+    """
+
+    def __init__(self, max_age_s: float, window_s: float, max_samples: int) -> None:
+        if not (math.isfinite(window_s) and window_s > 0.0):
+            raise ValueError(f"window_s must be finite and > 0, got {window_s!r}")
+        if max_samples < 2:
+            raise ValueError(f"max_samples must be at least 2, got {max_samples!r}")
+        self.max_age_s = max_age_s
+        self.window_s = float(window_s)
+
+    @property
+    def max_age_s(self) -> float:
+        """The ``state.max_age_s`` limit, s."""
+        return self._max_age_s
+
+    @max_age_s.setter
+    def max_age_s(self, value: float) -> None:
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"max_age_s must be finite and > 0, got {value!r}")
+        self._max_age_s = float(value)
+
+
+class StateHistory(StreamLimits):
     """Poses and twists of the last ``window_s`` seconds, paired into vehicle states.
 
     Parameters
@@ -89,12 +127,7 @@ class StateHistory:
         window_s: float = DEFAULT_WINDOW_S,
         max_samples: int = DEFAULT_MAX_SAMPLES,
     ) -> None:
-        if not (math.isfinite(window_s) and window_s > 0.0):
-            raise ValueError(f"window_s must be finite and > 0, got {window_s!r}")
-        if max_samples < 2:
-            raise ValueError(f"max_samples must be at least 2, got {max_samples!r}")
-        self.max_age_s = max_age_s
-        self.window_s = float(window_s)
+        super().__init__(max_age_s, window_s, max_samples)
         self._entries: deque[PosePair] = deque(maxlen=int(max_samples))
         self._twists: deque[TwistSample] = deque(maxlen=int(max_samples))
         self.poses_received = 0
@@ -102,18 +135,6 @@ class StateHistory:
         self.clock_resets = 0
         self.samples_held_back = 0
         self._held: list[PoseSample | TwistSample] = []
-
-    # -- configuration -----------------------------------------------------------------
-    @property
-    def max_age_s(self) -> float:
-        """The ``state.max_age_s`` limit, s."""
-        return self._max_age_s
-
-    @max_age_s.setter
-    def max_age_s(self, value: float) -> None:
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"max_age_s must be finite and > 0, got {value!r}")
-        self._max_age_s = float(value)
 
     # -- input -------------------------------------------------------------------------
     def add_pose(self, pose: PoseSample, now_s: float | None = None) -> str | None:
@@ -442,6 +463,7 @@ __all__ = [
     "PoseSample",
     "StateAtInstant",
     "StateHistory",
+    "StreamLimits",
     "StateUnavailableError",
     "TwistSample",
 ]

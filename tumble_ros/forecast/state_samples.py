@@ -20,20 +20,14 @@ from tumble_ros.forecast.planar_state import (
     FloatArray,
     StateError,
 )
-
-_MIN_QUATERNION_NORM = 1e-12
+from tumble_ros.forecast.vehicle_state import MIN_QUATERNION_NORM, vector_field
 
 
 def _finite_vector(value: ArrayLike, name: str, size: int) -> FloatArray:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise StateError(f"{name} is not numeric: {value!r}") from exc
-    if array.shape != (size,):
-        raise StateError(f"{name} must have shape ({size},), got {array.shape}")
+    """:func:`~tumble_ros.forecast.vehicle_state.vector_field`, refused unless finite too."""
+    array = vector_field(value, name, size)
     if not np.all(np.isfinite(array)):
         raise StateError(f"{name} is not finite: {array.tolist()}")
-    array.setflags(write=False)
     return array
 
 
@@ -48,6 +42,7 @@ def _usable_covariance(value: ArrayLike | None, name: str) -> FloatArray | None:
 
 
 def finite_stamp(stamp_s: float) -> float:
+    """A stamp as float seconds; StateError if it is not a number or not finite."""
     try:
         stamp = float(stamp_s)
     except (TypeError, ValueError) as exc:
@@ -93,7 +88,7 @@ class PoseSample:
         object.__setattr__(self, "position_m", _finite_vector(self.position_m, "position_m", 3))
         orientation = _finite_vector(self.orientation_xyzw, "orientation_xyzw", 4)
         norm = float(np.linalg.norm(orientation))
-        if norm <= _MIN_QUATERNION_NORM:
+        if norm <= MIN_QUATERNION_NORM:
             raise StateError(f"orientation_xyzw is a zero quaternion: {orientation.tolist()}")
         if not math.isfinite(norm):  # its square overflows: normalising it would give zero
             raise StateError(f"orientation_xyzw is too large to normalise: {orientation.tolist()}")

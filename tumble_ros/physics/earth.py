@@ -21,7 +21,9 @@ import math
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from tumble_ros.arrays import FloatArray
 
 #: Semi-major axis a, m.
 WGS84_A_M = 6378137.0
@@ -186,8 +188,6 @@ def rotating_frame_acceleration(x: float, y: float, vx: float, vy: float) -> tup
 # --------------------------------------------------------------------------------------------
 # Arrays: the world (ENU) frame of a geodetic origin
 # --------------------------------------------------------------------------------------------
-
-FloatArray = NDArray[np.float64]
 
 
 def enu_basis(latitude_deg: float, longitude_deg: float) -> FloatArray:

@@ -41,7 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from tumble_ros.arrays import FloatArray
 
 from .earth import (
     EARTH_RATE_RAD_S,
@@ -50,8 +52,6 @@ from .earth import (
     ecef_to_geodetic,
     geodetic_to_ecef,
 )
-
-FloatArray = NDArray[np.float64]
 
 #: The state's free-fall path reaches the ground: the fields of the result are set.
 IMPACT = "impact"

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from tumble_ros.forecast.planar_state import FloatArray, VehicleState, interpolate_states
+from tumble_ros.forecast.vehicle_state import MIN_QUATERNION_NORM
 
 GAP_FACTOR = 5.0
 """A time step longer than this many median steps is a gap in the recording."""
 
-_MIN_QUATERNION_NORM = 1e-12
 _GAP_RTOL = 1e-9
 
 
@@ -188,5 +188,5 @@ def check_values(values: FloatArray, names: Sequence[str], where: str, label: st
 
 def check_quaternion(quaternion: FloatArray, where: str, label: str) -> None:
     """Refuse a zero attitude quaternion (it has no direction to normalise to)."""
-    if float(np.linalg.norm(quaternion)) <= _MIN_QUATERNION_NORM:
+    if float(np.linalg.norm(quaternion)) <= MIN_QUATERNION_NORM:
         raise TrajectoryError(f"{where}: {label} has a zero attitude quaternion")
