@@ -29,6 +29,7 @@ from .fronts_3d import (
     path_rates,
 )
 from .release import Frame, Release
+from .trajectory import hermite_resample
 
 if TYPE_CHECKING:
     from .fall import FallModel, ModelSettings
@@ -304,20 +305,13 @@ class Trajectory3D:
         consecutive samples are more than ``max_interval_s`` apart (cubic Hermite)."""
         if self.t_s.size < 2 or not max_interval_s > 0.0:
             return self
-        from scipy.interpolate import CubicHermiteSpline
-
-        t = self.t_s
-        pieces = [t[:1]]
-        for t0, t1 in zip(t[:-1], t[1:], strict=True):
-            count = max(1, int(math.ceil((t1 - t0) / max_interval_s)))
-            pieces.append(np.linspace(t0, t1, count + 1)[1:])
-        fine_t = np.concatenate(pieces)
-        keep = np.concatenate([[True], np.diff(t) > 0.0])  # a zero-length polish step
-        spline = CubicHermiteSpline(t[keep], self.state[keep], self.derivative[keep], axis=0)
+        fine_t, state, rate = hermite_resample(
+            self.t_s, self.state, self.derivative, max_interval_s
+        )
         return Trajectory3D.from_states(
             fine_t,
-            spline(fine_t),
-            spline.derivative()(fine_t),
+            state,
+            rate,
             self.frame,
             self.constants,
             self.settings_3d,

@@ -1,4 +1,4 @@
-"""The recorded trajectory of a planar fall, and its continuous extension."""
+"""The recorded trajectory of a planar fall, and its continuous extension (also the 3-D one's)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,39 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+
+def hermite_resample(
+    t_s: np.ndarray, state: np.ndarray, derivative: np.ndarray, max_interval_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A recorded fall at its step times plus enough points between them that no two
+    consecutive samples are more than ``max_interval_s`` apart, on the cubic Hermite spline of
+    the states and their derivatives (the integrator's own interpolant).
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray, shape (n,)
+        Step times, s, non-decreasing (a zero-length polish step is dropped).
+    state, derivative : numpy.ndarray, shape (n, k)
+        The model's state vectors at those times and their time derivatives.
+    max_interval_s : float
+        Largest interval between samples, s (> 0).
+
+    Returns
+    -------
+    (fine_t, state, derivative)
+        The sample times, s, and the spline's states and derivatives there.
+    """
+    from scipy.interpolate import CubicHermiteSpline
+
+    pieces = [t_s[:1]]
+    for t0, t1 in zip(t_s[:-1], t_s[1:], strict=True):
+        count = max(1, int(math.ceil((t1 - t0) / max_interval_s)))
+        pieces.append(np.linspace(t0, t1, count + 1)[1:])
+    fine_t = np.concatenate(pieces)
+    keep = np.concatenate([[True], np.diff(t_s) > 0.0])  # a zero-length polish step
+    spline = CubicHermiteSpline(t_s[keep], state[keep], derivative[keep], axis=0)
+    return fine_t, spline(fine_t), spline.derivative()(fine_t)
 
 
 @dataclass(frozen=True)
@@ -32,18 +65,9 @@ class Trajectory:
         consecutive samples are more than ``max_interval_s`` apart (cubic Hermite)."""
         if self.derivative is None or self.t_s.size < 2 or not max_interval_s > 0.0:
             return self
-        from scipy.interpolate import CubicHermiteSpline
-
-        t = self.t_s
-        pieces = [t[:1]]
-        for t0, t1 in zip(t[:-1], t[1:], strict=True):
-            count = max(1, int(math.ceil((t1 - t0) / max_interval_s)))
-            pieces.append(np.linspace(t0, t1, count + 1)[1:])
-        fine_t = np.concatenate(pieces)
-        keep = np.concatenate([[True], np.diff(t) > 0.0])  # a zero-length polish step
-        spline = CubicHermiteSpline(t[keep], self.state[keep], self.derivative[keep], axis=0)
-        state = spline(fine_t)
-        rate = spline.derivative()(fine_t)
+        fine_t, state, rate = hermite_resample(
+            self.t_s, self.state, self.derivative, max_interval_s
+        )
         if self.model == "exact":
             gamma = np.unwrap(np.arctan2(state[:, 3], state[:, 2]))
             # anchor the unwrapped flight-path angle on the recorded alpha at release
