@@ -25,7 +25,7 @@ from tumble_ros.cli.forecast import CSV_3D_COLUMNS, CSV_COLUMNS, json_safe, main
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 #: The keys of the --json object that the README promises for the fall's summary.
-INTERFACE_KEYS = {
+README_JSON_KEYS = {
     "impact",
     "impact_x_m",
     "fall_time_s",
@@ -93,7 +93,7 @@ def test_console_script_json_has_every_interface_key() -> None:
     lines = result.stdout.splitlines()
     assert len(lines) == 1, result.stdout
     forecast = json.loads(lines[0])
-    assert INTERFACE_KEYS <= set(forecast)
+    assert README_JSON_KEYS <= set(forecast)
     assert forecast["impact"] is True
     assert forecast["model"] == "exact"
     assert forecast["root"] is None

@@ -32,8 +32,8 @@ KOUROU = GeodeticOrigin(latitude_deg=5.2390, longitude_deg=-52.7683, altitude_m=
     ],
 )
 def test_round_trip_within_a_millimetre_up_to_300_km(origin: GeodeticOrigin) -> None:
-    # 1 mm is the brief's bound; the ECEF round trip through pymap3d's geodetic solution is good to
-    # well below that at these distances.
+    # 1 mm: far below the metres a footprint resolves; the ECEF round trip through pymap3d's
+    # geodetic solution is good to well below that at these distances.
     rng = np.random.default_rng(7)
     count = 500
     bearing = rng.uniform(0.0, 2 * math.pi, count)

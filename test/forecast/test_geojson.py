@@ -69,8 +69,9 @@ def to_enu(positions: list, origin: GeodeticOrigin) -> np.ndarray:
 
 @pytest.mark.parametrize("origin", ORIGINS.values(), ids=ORIGINS.keys())
 def test_document_validates_and_maps_back_to_the_enu_points(origin: GeodeticOrigin) -> None:
-    # 1 cm: the brief's bound. Rounding to 1e-8 deg moves a point by at most 0.8 mm, the height
-    # by 0.5 mm, and the geodesy round trip is good to far below that.
+    # 1 cm: far below what a footprint resolves (metres), and above what the output loses.
+    # Rounding to 1e-8 deg moves a point by at most 0.8 mm, the height by 0.5 mm, and the
+    # geodesy round trip is good to far below that.
     document, points, footprint = document_for(origin)
     validate_rfc7946(document)
     validate_rfc7946(json.loads(to_json(document)))

@@ -183,7 +183,7 @@ def test_the_initial_conditions_of_any_state_are_finite_and_in_range(vehicle: Ve
     e = planar.plane_axis
     assert e[2] == 0.0 and math.isclose(float(np.linalg.norm(e)), 1.0, rel_tol=1e-12)
     # atan2 of a signed zero gives -pi for gamma and theta (the same angle as pi); alpha is
-    # wrapped to (-pi, pi] as the contract says.
+    # wrapped to (-pi, pi] as docs/model.md (section 1) says.
     assert -math.pi <= planar.flight_path_angle_rad <= math.pi
     assert -math.pi <= planar.pitch_attitude_rad <= math.pi
     assert -math.pi < planar.angle_of_attack_rad <= math.pi

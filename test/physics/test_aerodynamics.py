@@ -140,7 +140,7 @@ def test_moment_slope_is_cp_offset_over_length_times_lift_slope() -> None:
         k_induced=K_INDUCED,
     )
     assert body.cm_alpha == pytest.approx(CP_OFFSET_M / LENGTH_M * CL_ALPHA, rel=1e-15)
-    assert body.cm_alpha < 0.0  # a < 0: statically stable (INTERFACE conventions)
+    assert body.cm_alpha < 0.0  # a < 0: statically stable (docs/model.md, section 1)
     cl, _, cm, _ = coefficients(ALPHA, body.cl_alpha, body.cm_alpha, CD0, K_INDUCED, "abs")
     lifting = np.abs(cl) > 1e-6
     np.testing.assert_allclose(cm[lifting] / cl[lifting], CP_OFFSET_M / LENGTH_M, rtol=1e-12)

@@ -52,7 +52,9 @@ TROPOSPHERE_LAPSE_K_PER_M = -0.0065  # L_0, K per geopotential metre
 #: Geopotential altitudes H_b of the seven layer bases (USSA76 Table 4), m'.
 LAYER_BASES_GEOPOTENTIAL_M = (0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0)
 
-REL_TOL = 1e-4  # the brief's agreement with the published table
+# The table prints five significant digits (rounding: at most 5e-5 relative); 1e-4 leaves room
+# for the model's own float arithmetic and still catches a wrong constant in any layer.
+REL_TOL = 1e-4
 
 # (geometric altitude Z in m, density as PRINTED in Table I, kg/m^3). Kept as strings so the
 # number of printed digits, and so the rounding bound of each entry, is part of the data.

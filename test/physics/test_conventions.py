@@ -1,4 +1,4 @@
-"""Sign conventions (INTERFACE.md): cp_offset_m < 0 is statically stable, alpha positive
+"""Sign conventions (docs/model.md, section 1): cp_offset_m < 0 is statically stable, alpha positive
 nose-up from the velocity, in both models.
 
 A compact body (R = 0.5 m, l = 5 m, C_L_alpha = 2, |a| = 1 m: C_M_alpha = +-0.4) that is

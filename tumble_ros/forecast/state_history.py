@@ -454,8 +454,8 @@ def _insert_sorted(
 
 
 # PoseSample, TwistSample, StateAtInstant and StateUnavailableError are defined in
-# state_samples and state_at_instant; they are part of the history's interface (what it takes
-# and what it answers), so they are importable from here too.
+# state_samples and state_at_instant; they are part of what the history takes and what it
+# answers, so they are importable from here too.
 __all__ = [
     "DEFAULT_MAX_SAMPLES",
     "DEFAULT_WINDOW_S",

@@ -3,7 +3,7 @@
 No free-fall approximation: the airspeed U and flight-path angle gamma of eqs. 1a-1b
 are carried as the Cartesian velocity (dX/dt, dZ/dt), which stays regular when the
 speed passes through zero at the apex of a steep fall. With the pitch attitude
-theta = gamma + alpha (INTERFACE conventions; the paper's text calls alpha - gamma
+theta = gamma + alpha (docs/model.md, section 1; the paper's text calls alpha - gamma
 the pitch angle, at odds with its own eq. 1c), the pitching-moment equation 1c
 reads I theta'' = M.
 

@@ -58,7 +58,7 @@ MAX_STEPS = 200_000
 
 @dataclass(frozen=True)
 class InitialState:
-    """Planar initial conditions at release (INTERFACE conventions).
+    """Planar initial conditions at release (docs/model.md, section 1).
 
     Attributes
     ----------
@@ -226,7 +226,7 @@ class FallForecast:
         return self.status == "impact"
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The JSON object of ``tumble-forecast --json`` (INTERFACE.md)."""
+        """The JSON object of ``tumble-forecast --json`` (README, "Command line")."""
         return {
             "impact": self.impact,
             "impact_x_m": self.impact_x_m,

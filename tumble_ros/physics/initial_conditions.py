@@ -1,7 +1,7 @@
 """From planar initial conditions to each model's state vector (paper eqs. 51-56).
 
 Initial conditions are rows of (alpha0, alphadot0, U0, gamma0, X0, Z0), with
-alphadot0 = d(alpha)/dt at t = 0 in both models (INTERFACE conventions).
+alphadot0 = d(alpha)/dt at t = 0 in both models (docs/model.md, section 1).
 """
 
 from __future__ import annotations
