@@ -1,6 +1,6 @@
 """The compiled batch integrator against scipy's DOP853 at tight tolerance, member by member.
 
-Both integrate the same right-hand sides (``integrator.model_rhs``), so this checks the
+Both integrate the same right-hand sides (``fronts.model_rhs``), so this checks the
 kernel's stepping, error control, impact location and per-member bookkeeping over a spread
 of bodies and initial states, not the equations (those have closed-form tests elsewhere).
 

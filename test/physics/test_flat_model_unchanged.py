@@ -20,7 +20,7 @@ import pytest
 from tumble_ros.parameters import default_parameters
 from tumble_ros.physics import layout
 from tumble_ros.physics.fall import _ABSOLUTE_SCALE, MAX_STEPS, FallModel, InitialState
-from tumble_ros.physics.integrator import integrate_batch, integrate_one
+from tumble_ros.physics.fronts import integrate_batch, integrate_one
 
 ROUTES = [
     ("exact", "physical"),

@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from tumble_ros.parameters import default_parameters
 from tumble_ros.physics import layout
 from tumble_ros.physics.fall import BASE_CONFIGURATION, FallModel, InitialState
-from tumble_ros.physics.integrator import model_rhs
+from tumble_ros.physics.fronts import model_rhs
 from tumble_ros.physics.reference import reference_impact
 
 G = 9.80665

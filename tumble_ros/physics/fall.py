@@ -32,8 +32,8 @@ from .fall_3d import (
     symmetry_problem,
 )
 from .fall_mode import classify, equilibrium_bracket, period, unstable_equilibria
+from .fronts import integrate_batch, integrate_batch_serial, integrate_one
 from .initial_conditions import flight_path_rates, model_state_vectors
-from .integrator import integrate_batch, integrate_batch_serial, integrate_one
 from .release import Frame, Release
 from .trajectory import Trajectory
 from .wind import WindProfile

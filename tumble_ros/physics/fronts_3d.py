@@ -13,7 +13,8 @@ import numpy as np
 from numba import njit, prange
 
 from .angles_3d import _observe, _release_heading
-from .integrator import _params_tuple, _wrap
+from .fronts import _params_tuple
+from .integrator import _wrap
 from .integrator_3d import integrate_release
 from .layout import C_NORMAL, N_RECORD_3D, N_STATE_3D
 from .stages_3d import rhs

@@ -2,9 +2,9 @@
 
 Each member of a batch has its own parameters, initial state, step size, step
 controller and ground-impact event; members run independently in compiled code
-(numba), spread over the machine's cores. The same kernel integrates one member and
-records its trajectory (the nominal forecast) or thousands without recording (the
-debris ensemble).
+(numba), spread over the machine's cores by the array fronts of ``fronts.py``. The same
+kernel integrates one member and records its trajectory (the nominal forecast) or thousands
+without recording (the debris ensemble).
 
 The ground impact is a terminal event in the ``solve_ivp`` sense (:class:`GroundImpact`):
 the crossing of the ground level downward. It is bracketed by an accepted step, located
@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .dormand_prince import (
     A21,
@@ -66,7 +66,6 @@ from .free_fall_model import free_fall_rhs, literal_rhs
 from .layout import (
     MODEL_EXACT,
     N_OUT,
-    N_RECORD,
     N_STATE,
     O_ALPHA_END,
     O_ALPHA_MAX,
@@ -83,10 +82,6 @@ from .layout import (
     O_VZ,
     O_X,
     O_Z,
-    P_AREA,
-    P_INERTIA,
-    P_LENGTH,
-    P_MASS,
     R_ALPHA,
     R_ATTITUDE,
     R_DERIVATIVE,
@@ -142,25 +137,6 @@ def _rhs(model, root, t, y, p, settings, wake, breaks, coef) -> tuple:
             if not math.isfinite(dy[i]):
                 code = REASON_NON_FINITE
     return code, dy
-
-
-@njit(cache=True, nogil=True)
-def model_rhs(model, root, t, y, p, settings, wake, breaks, coef, dy) -> int:
-    """Array front of the right-hand sides, for solve_ivp: writes dy, returns the code."""
-    code, f = _rhs(
-        model,
-        root,
-        t,
-        (y[0], y[1], y[2], y[3], y[4], y[5]),
-        _params_tuple(p),
-        _settings_tuple(settings),
-        wake,
-        breaks,
-        coef,
-    )
-    for i in range(N_STATE):
-        dy[i] = f[i]
-    return code
 
 
 @njit(cache=True, nogil=True)
@@ -293,35 +269,6 @@ def _record(rec, n, t, y, alpha, attitude, f) -> int:
     for i in range(N_STATE):
         rec[n, R_DERIVATIVE + i] = f[i]
     return n + 1
-
-
-# IEEE division (inf/nan) instead of ZeroDivisionError: a member with a zero mass or
-# inertia, or a first step of zero length, then fails on its own as non-finite or as a step
-# size underflow instead of aborting the whole batch (docs/robustness.md).
-@njit(cache=True, nogil=True, error_model="numpy")
-def _params_tuple(p) -> tuple:
-    """A member's parameter row as a tuple, with the derived constants appended."""
-    return (
-        p[0],
-        p[1],
-        p[2],
-        p[3],
-        p[4],
-        p[5],
-        p[6],
-        p[7],
-        p[8],
-        p[9],
-        p[10],
-        p[11],
-        0.5 * p[P_AREA] / p[P_MASS],
-        0.5 * p[P_AREA] * p[P_LENGTH] / p[P_INERTIA],
-    )
-
-
-@njit(cache=True, nogil=True)
-def _settings_tuple(s) -> tuple:
-    return (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12], s[13])
 
 
 # IEEE division (inf/nan) instead of ZeroDivisionError: a member with a zero mass or
@@ -512,72 +459,4 @@ def integrate_member(y0, p, settings, model, root, wake, breaks, coef, out, reco
     return status, reason, n_rec
 
 
-@njit(cache=True, nogil=True)
-def integrate_one(y0, params, settings, model, root, wake, breaks, coef, out, record, rec):
-    """Array front of :func:`integrate_member`: y0 (6,), params (N_PARAMS,), settings."""
-    y = (y0[0], y0[1], y0[2], y0[3], y0[4], y0[5])
-    return integrate_member(
-        y,
-        _params_tuple(params),
-        _settings_tuple(settings),
-        model,
-        root,
-        wake,
-        breaks,
-        coef,
-        out,
-        record,
-        rec,
-    )
-
-
-@njit(cache=True, nogil=True)
-def _integrate_row(m, y0, params, settings, model, root, wake, breaks, coef, out, status, reason):
-    no_record = np.empty((0, N_RECORD))
-    y = (y0[m, 0], y0[m, 1], y0[m, 2], y0[m, 3], y0[m, 4], y0[m, 5])
-    s, r, _ = integrate_member(
-        y,
-        _params_tuple(params[m]),
-        settings,
-        model,
-        root,
-        wake,
-        breaks,
-        coef,
-        out[m],
-        False,
-        no_record,
-    )
-    status[m] = s
-    reason[m] = r
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def integrate_batch(
-    y0, params, settings, model, root, wake, breaks, coef, out, status, reason
-) -> None:
-    """Integrate every member of a batch (rows of y0 and params) in parallel."""
-    s = _settings_tuple(settings)
-    for m in prange(y0.shape[0]):
-        _integrate_row(m, y0, params, s, model, root, wake, breaks, coef, out, status, reason)
-
-
-@njit(cache=True, nogil=True)
-def integrate_batch_serial(
-    y0, params, settings, model, root, wake, breaks, coef, out, status, reason
-) -> None:
-    """The same as :func:`integrate_batch` on the calling thread only (small batches)."""
-    s = _settings_tuple(settings)
-    for m in range(y0.shape[0]):
-        _integrate_row(m, y0, params, s, model, root, wake, breaks, coef, out, status, reason)
-
-
-__all__ = [
-    "N_OUT",
-    "GroundImpact",
-    "integrate_batch",
-    "integrate_batch_serial",
-    "integrate_member",
-    "integrate_one",
-    "model_rhs",
-]
+__all__ = ["N_OUT", "GroundImpact", "integrate_member"]

@@ -18,8 +18,9 @@ from scipy.integrate import solve_ivp
 from . import layout
 from .fall import FallModel
 from .fall_3d import kernel_inputs
+from .fronts import model_rhs
 from .fronts_3d import state_height, tumbling_rhs_array
-from .integrator import GroundImpact, model_rhs
+from .integrator import GroundImpact
 from .integrator_3d import HeightCrossing
 from .release import Release
 
