@@ -168,6 +168,34 @@ def test_member_zero_is_the_undispersed_intact_vehicle(round_model: FallModel) -
     assert np.all(members.piece_class[1:] >= 0)
 
 
+def test_each_members_plane_of_fall_is_planar_state_of_its_own_velocity(
+    round_model: FallModel,
+) -> None:
+    """The sampler finds the dispersed members' planes vectorised; planar_state is the rule.
+
+    Each member moving horizontally (>= 0.5 m/s) must get the plane planar_state gives a state
+    with its velocity. 1e-15: both normalise the same float64 vector, so they differ by a few
+    ulp of a unit vector at most.
+    """
+    state = _climbing_state()
+    members = sample_members(
+        round_model, state, Dispersions.from_parameters(PARAMETERS), 64, seed=3
+    )
+    checked = 0
+    for m in range(1, members.plane_axis.shape[0]):
+        velocity = members.velocity_enu_m_s[m]
+        if math.hypot(velocity[0], velocity[1]) < 0.5:
+            continue
+        member_state = replace(state, velocity_m_s=velocity)
+        expected = planar_state(member_state).plane_axis
+        np.testing.assert_allclose(members.plane_axis[m], expected, rtol=0.0, atol=1e-15)
+        np.testing.assert_allclose(
+            members.plane_normal[m], np.cross(expected, [0.0, 0.0, 1.0]), rtol=0.0, atol=1e-15
+        )
+        checked += 1
+    assert checked == members.plane_axis.shape[0] - 1  # 150 m/s: every member moves
+
+
 # -- the pieces -----------------------------------------------------------------------------
 
 
