@@ -2,15 +2,16 @@
 
 Each member of a batch has its own parameters, initial state, step size, step
 controller and ground-impact event; members run independently in compiled code
-(numba), spread over the machine's cores. The same kernel integrates one member and
-records its trajectory (the nominal forecast) or thousands without recording (the
-debris ensemble).
+(numba), spread over the machine's cores by the array fronts of ``fronts.py``. The same
+kernel integrates one member and records its trajectory (the nominal forecast) or thousands
+without recording (the debris ensemble).
 
 The ground impact is a terminal event in the ``solve_ivp`` sense (:class:`GroundImpact`):
 the crossing of the ground level downward. It is bracketed by an accepted step, located
 on the step's cubic Hermite interpolant and then polished with Newton iterations on true
 Runge-Kutta steps from the step's start, so the impact point carries the integrator's
-accuracy rather than the interpolant's.
+accuracy rather than the interpolant's. The pair's tableau, the step-size controller and the
+interpolant are ``dormand_prince.py``'s, shared with the 3-D kernel.
 """
 
 from __future__ import annotations
@@ -18,14 +19,53 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from .dormand_prince import (
+    A21,
+    A31,
+    A32,
+    A41,
+    A42,
+    A43,
+    A51,
+    A52,
+    A53,
+    A54,
+    A61,
+    A62,
+    A63,
+    A64,
+    A65,
+    B1,
+    B3,
+    B4,
+    B5,
+    B6,
+    BETA,
+    C2,
+    C3,
+    C4,
+    C5,
+    E1,
+    E3,
+    E4,
+    E5,
+    E6,
+    E7,
+    EXPONENT,
+    IMPACT_TOLERANCE_M,
+    MAX_FACTOR,
+    MIN_FACTOR,
+    SAFETY,
+    _bisect_hermite,
+    _hermite,
+)
 from .exact_model import exact_rhs
 from .free_fall_model import free_fall_rhs, literal_rhs
 from .layout import (
     MODEL_EXACT,
     N_OUT,
-    N_RECORD,
     N_STATE,
     O_ALPHA_END,
     O_ALPHA_MAX,
@@ -42,10 +82,6 @@ from .layout import (
     O_VZ,
     O_X,
     O_Z,
-    P_AREA,
-    P_INERTIA,
-    P_LENGTH,
-    P_MASS,
     R_ALPHA,
     R_ATTITUDE,
     R_DERIVATIVE,
@@ -87,38 +123,6 @@ class GroundImpact:
         return float(y[1] - self.ground_z_m)
 
 
-# Dormand-Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Norsett & Wanner, table 5.2).
-A21 = 1.0 / 5.0
-A31, A32 = 3.0 / 40.0, 9.0 / 40.0
-A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-A61, A62, A63, A64, A65 = (
-    9017.0 / 3168.0,
-    -355.0 / 33.0,
-    46732.0 / 5247.0,
-    49.0 / 176.0,
-    -5103.0 / 18656.0,
-)
-B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
-C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
-E1, E3, E4, E5, E6, E7 = (
-    71.0 / 57600.0,
-    -71.0 / 16695.0,
-    71.0 / 1920.0,
-    -17253.0 / 339200.0,
-    22.0 / 525.0,
-    -1.0 / 40.0,
-)
-
-# Step-size control (Hairer's DOPRI5 PI controller).
-SAFETY = 0.9
-BETA = 0.04
-EXPONENT = 0.2 - 0.75 * BETA
-MIN_FACTOR = 0.2
-MAX_FACTOR = 10.0
-IMPACT_TOLERANCE_M = 1e-7  # |Z - ground| after the impact polish
-
-
 @njit(cache=True, nogil=True)
 def _rhs(model, root, t, y, p, settings, wake, breaks, coef) -> tuple:
     """(reason code, dy/dt) of the chosen model; non-finite derivatives are a failure."""
@@ -133,25 +137,6 @@ def _rhs(model, root, t, y, p, settings, wake, breaks, coef) -> tuple:
             if not math.isfinite(dy[i]):
                 code = REASON_NON_FINITE
     return code, dy
-
-
-@njit(cache=True, nogil=True)
-def model_rhs(model, root, t, y, p, settings, wake, breaks, coef, dy) -> int:
-    """Array front of the right-hand sides, for solve_ivp: writes dy, returns the code."""
-    code, f = _rhs(
-        model,
-        root,
-        t,
-        (y[0], y[1], y[2], y[3], y[4], y[5]),
-        _params_tuple(p),
-        _settings_tuple(settings),
-        wake,
-        breaks,
-        coef,
-    )
-    for i in range(N_STATE):
-        dy[i] = f[i]
-    return code
 
 
 @njit(cache=True, nogil=True)
@@ -260,57 +245,6 @@ def _error_norm(y, y_new, error, settings) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _hermite(theta, z0, z1, d0, d1, h) -> float:
-    """Cubic Hermite interpolant on a step at fraction theta (value)."""
-    t2 = theta * theta
-    t3 = t2 * theta
-    return (
-        (2.0 * t3 - 3.0 * t2 + 1.0) * z0
-        + (t3 - 2.0 * t2 + theta) * h * d0
-        + (-2.0 * t3 + 3.0 * t2) * z1
-        + (t3 - t2) * h * d1
-    )
-
-
-@njit(cache=True, nogil=True)
-def _hermite_slope(theta, z0, z1, d0, d1, h) -> float:
-    """d/dt of the cubic Hermite interpolant at fraction theta."""
-    t2 = theta * theta
-    return (
-        (6.0 * t2 - 6.0 * theta) * z0 / h
-        + (3.0 * t2 - 4.0 * theta + 1.0) * d0
-        + (-6.0 * t2 + 6.0 * theta) * z1 / h
-        + (3.0 * t2 - 2.0 * theta) * d1
-    )
-
-
-@njit(cache=True, nogil=True)
-def _bisect_hermite(z0, z1, d0, d1, h, target, slope) -> float:
-    """Fraction of the step where the interpolant (slope=False) or its derivative
-    (slope=True) crosses ``target``, by bisection (the bracket is known)."""
-    lo = 0.0
-    hi = 1.0
-    if slope:
-        f_lo = _hermite_slope(0.0, z0, z1, d0, d1, h) - target
-    else:
-        f_lo = _hermite(0.0, z0, z1, d0, d1, h) - target
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if slope:
-            f_mid = _hermite_slope(mid, z0, z1, d0, d1, h) - target
-        else:
-            f_mid = _hermite(mid, z0, z1, d0, d1, h) - target
-        if (f_mid > 0.0) == (f_lo > 0.0):
-            lo = mid
-            f_lo = f_mid
-        else:
-            hi = mid
-        if hi - lo < 1e-13:
-            break
-    return 0.5 * (lo + hi)
-
-
-@njit(cache=True, nogil=True)
 def _observe(model, y, gamma_unwrapped) -> tuple:
     """(angle of attack, pitch attitude) of a state; continuous when gamma is unwrapped."""
     if model == MODEL_EXACT:
@@ -335,35 +269,6 @@ def _record(rec, n, t, y, alpha, attitude, f) -> int:
     for i in range(N_STATE):
         rec[n, R_DERIVATIVE + i] = f[i]
     return n + 1
-
-
-# IEEE division (inf/nan) instead of ZeroDivisionError: a member with a zero mass or
-# inertia, or a first step of zero length, then fails on its own as non-finite or as a step
-# size underflow instead of aborting the whole batch (docs/robustness.md).
-@njit(cache=True, nogil=True, error_model="numpy")
-def _params_tuple(p) -> tuple:
-    """A member's parameter row as a tuple, with the derived constants appended."""
-    return (
-        p[0],
-        p[1],
-        p[2],
-        p[3],
-        p[4],
-        p[5],
-        p[6],
-        p[7],
-        p[8],
-        p[9],
-        p[10],
-        p[11],
-        0.5 * p[P_AREA] / p[P_MASS],
-        0.5 * p[P_AREA] * p[P_LENGTH] / p[P_INERTIA],
-    )
-
-
-@njit(cache=True, nogil=True)
-def _settings_tuple(s) -> tuple:
-    return (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12], s[13])
 
 
 # IEEE division (inf/nan) instead of ZeroDivisionError: a member with a zero mass or
@@ -554,72 +459,4 @@ def integrate_member(y0, p, settings, model, root, wake, breaks, coef, out, reco
     return status, reason, n_rec
 
 
-@njit(cache=True, nogil=True)
-def integrate_one(y0, params, settings, model, root, wake, breaks, coef, out, record, rec):
-    """Array front of :func:`integrate_member`: y0 (6,), params (N_PARAMS,), settings."""
-    y = (y0[0], y0[1], y0[2], y0[3], y0[4], y0[5])
-    return integrate_member(
-        y,
-        _params_tuple(params),
-        _settings_tuple(settings),
-        model,
-        root,
-        wake,
-        breaks,
-        coef,
-        out,
-        record,
-        rec,
-    )
-
-
-@njit(cache=True, nogil=True)
-def _integrate_row(m, y0, params, settings, model, root, wake, breaks, coef, out, status, reason):
-    no_record = np.empty((0, N_RECORD))
-    y = (y0[m, 0], y0[m, 1], y0[m, 2], y0[m, 3], y0[m, 4], y0[m, 5])
-    s, r, _ = integrate_member(
-        y,
-        _params_tuple(params[m]),
-        settings,
-        model,
-        root,
-        wake,
-        breaks,
-        coef,
-        out[m],
-        False,
-        no_record,
-    )
-    status[m] = s
-    reason[m] = r
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def integrate_batch(
-    y0, params, settings, model, root, wake, breaks, coef, out, status, reason
-) -> None:
-    """Integrate every member of a batch (rows of y0 and params) in parallel."""
-    s = _settings_tuple(settings)
-    for m in prange(y0.shape[0]):
-        _integrate_row(m, y0, params, s, model, root, wake, breaks, coef, out, status, reason)
-
-
-@njit(cache=True, nogil=True)
-def integrate_batch_serial(
-    y0, params, settings, model, root, wake, breaks, coef, out, status, reason
-) -> None:
-    """The same as :func:`integrate_batch` on the calling thread only (small batches)."""
-    s = _settings_tuple(settings)
-    for m in range(y0.shape[0]):
-        _integrate_row(m, y0, params, s, model, root, wake, breaks, coef, out, status, reason)
-
-
-__all__ = [
-    "N_OUT",
-    "GroundImpact",
-    "integrate_batch",
-    "integrate_batch_serial",
-    "integrate_member",
-    "integrate_one",
-    "model_rhs",
-]
+__all__ = ["N_OUT", "GroundImpact", "integrate_member"]
