@@ -26,7 +26,7 @@ from node_helpers import ORIGIN, Climb, streaming
 from std_msgs.msg import Empty
 
 from tumble_ros.console import schemas
-from tumble_ros.forecast.state_sources import world_to_geodetic
+from tumble_ros.forecast.gnss_readings import world_to_geodetic
 
 pytestmark = pytest.mark.ros
 

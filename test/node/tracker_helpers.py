@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_msgs.msg import Header
 
-from tumble_ros.forecast.state_sources import covariance_6x6, gnss_readings, world_to_body
+from tumble_ros.forecast.simulated_tracker import covariance_6x6, gnss_readings, world_to_body
 
 #: The probe's publishers of the tracker topics: reliable, deep (as the probe's pose publisher).
 _PUB_DEPTH = 100

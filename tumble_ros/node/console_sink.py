@@ -38,10 +38,10 @@ import numpy as np
 
 from tumble_ros.console.server import ConsoleError, ConsoleServer
 from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.forecast.gnss_readings import world_to_geodetic
 from tumble_ros.forecast.limits import LimitSet, limit_features
 from tumble_ros.forecast.planar_state import StateError
 from tumble_ros.forecast.state_history import StateAtInstant, StateUnavailableError
-from tumble_ros.forecast.state_sources import world_to_geodetic
 from tumble_ros.forecast.termination import TerminationForecast
 from tumble_ros.node.footprint_process import LiveUpdate
 from tumble_ros.parameters import ParameterValue

@@ -46,6 +46,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 
 from tumble_ros.bag import tracker_messages
 from tumble_ros.forecast.geodesy import GeodeticOrigin
+from tumble_ros.forecast.gnss_converter import GnssStateConverter
 from tumble_ros.forecast.planar_state import (
     QUATERNION_NORM_TOLERANCE,
     StateError,
@@ -61,7 +62,6 @@ from tumble_ros.forecast.state_sources import (
     STATE_SOURCES,
     TWIST_TOPIC,
     Converted,
-    GnssStateConverter,
     StateSource,
 )
 from tumble_ros.node import conversions
