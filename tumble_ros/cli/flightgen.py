@@ -35,9 +35,11 @@ nanosecond), never from the wall clock, and nothing is random: the same argument
 bytes (mcap and sqlite3 alike) with the same ``rosbags`` version (the mcap header names it) on
 the same platform.
 
-The bundled demo flight ``tumble_ros/data/flights/demo_ascent`` is, byte for byte::
+The bundled demo flight ``tumble_ros/data/flights/demo_ascent`` (an ascent over the round
+Earth that leaves the sensible atmosphere: terminated at 135 s, 108 km up at 3.1 km/s) is, byte
+for byte::
 
-    tumble-flightgen OUT/demo_ascent --earth flat --rate-hz 10 --duration 45
+    tumble-flightgen OUT/demo_ascent --rate-hz 10 --duration 140 --terminate-at 135
 
 for any new directory OUT; the bag directory must be called ``demo_ascent``, since the storage
 file is named after it and the metadata lists that name.
@@ -78,7 +80,7 @@ from tumble_ros.parameters import (
 PROG = "tumble-flightgen"
 
 #: The arguments after OUT that made the bundled demo flight (see the module docstring).
-DEMO_ASCENT_ARGS = ("--earth", "flat", "--rate-hz", "10", "--duration", "45")
+DEMO_ASCENT_ARGS = ("--rate-hz", "10", "--duration", "140", "--terminate-at", "135")
 DEMO_ASCENT_NAME = "demo_ascent"
 
 DEFAULT_START_TIME = "1700000000.0"
