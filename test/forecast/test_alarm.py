@@ -12,10 +12,11 @@ from shapely.geometry import Point
 from tumble_ros.forecast.alarm import (
     AlarmSettings,
     IipTrack,
+    combine_alarm,
     evaluate_alarm,
     fit_track,
 )
-from tumble_ros.forecast.limits import CORRIDOR, KEEP_OUT, limits_from_geojson
+from tumble_ros.forecast.limits import CORRIDOR, KEEP_OUT, evaluate_limits, limits_from_geojson
 from tumble_ros.parameters import default_parameters
 
 
@@ -166,3 +167,39 @@ def test_settings_from_the_parameters() -> None:
         AlarmSettings(horizon_s=0.0)
     with pytest.raises(ValueError, match="warning_s"):
         AlarmSettings(warning_s=-1.0)
+
+
+def test_the_track_combined_with_a_refresh_is_the_alarm_of_both(enu_areas, kourou) -> None:
+    """The node's split: the IIP's track at its own rate, the footprint and nominal from the
+    latest refresh. A footprint that cuts an area the IIP is still far from makes the area
+    violated with time 0; an area only the track approaches keeps its crossing time."""
+    limits = _limits(
+        enu_areas,
+        ("near", KEEP_OUT, enu_areas.square(20e3, 0.0, 3e3)),
+        ("far", KEEP_OUT, enu_areas.square(0.0, 40e3, 3e3)),
+    )
+    stamps = np.arange(0.0, 1.01, 0.25)
+    track = _track(stamps, np.column_stack([0.0 * stamps, 1000.0 * stamps]))
+    footprint = Point(15e3, 0.0).buffer(3e3)
+    settings = AlarmSettings(warning_s=40.0)
+    held = evaluate_limits(limits, kourou, nominal_enu_m=[1e3, 0.0, 0.0], footprint_enu=footprint)
+    combined = combine_alarm(evaluate_alarm(limits, kourou, track, settings), held, 40.0)
+    whole = evaluate_alarm(
+        limits,
+        kourou,
+        track,
+        settings,
+        nominal_enu_m=[1e3, 0.0, 0.0],
+        footprint_enu=footprint,
+    )
+    assert combined.state == whole.state == "violation"
+    assert [s.violated for s in combined.statuses] == [True, False]
+    assert combined.times_to_violation_s[0] == 0.0
+    # the far square: 36 km to go at 1 km/s
+    assert combined.times_to_violation_s[1] == pytest.approx(whole.times_to_violation_s[1])
+    assert combined.times_to_violation_s[1] == pytest.approx(36.0, rel=0.01)
+    # without the footprint's violation the track's warning stands
+    clear = evaluate_limits(limits, kourou, nominal_enu_m=[1e3, 0.0, 0.0])
+    assert combine_alarm(evaluate_alarm(limits, kourou, track, settings), clear, 40.0).state == (
+        "warning"
+    )

@@ -18,6 +18,7 @@ from tumble_ros.forecast.limits import (
     STATE_COLOURS,
     LimitsError,
     LimitStatus,
+    combine_statuses,
     evaluate_limits,
     inscribed_radius_m,
     limit_features,
@@ -394,3 +395,53 @@ def test_limits_from_the_parameters_and_pickling(enu_areas, kourou) -> None:
     copy = pickle.loads(pickle.dumps(limits))
     kwargs = {"nominal_enu_m": [30e3, 2e3, 0.0], "footprint_enu": Point(30e3, 0.0).buffer(4e3)}
     assert evaluate_limits(copy, kourou, **kwargs) == evaluate_limits(limits, kourou, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("footprint_centre_m", "nominal_m", "iip_m"),
+    [
+        ((90e3, 0.0), (90e3, 0.0), (20e3, 0.0)),  # all clear: the IIP is nearest
+        ((30e3, 0.0), (30e3, 0.0), (80e3, 0.0)),  # the footprint cuts the box, the IIP is clear
+        ((90e3, 0.0), (90e3, 0.0), (50e3, 1e3)),  # only the IIP is inside
+        ((47e3, 0.0), (50e3, 0.0), (49e3, 0.0)),  # everything inside
+    ],
+)
+def test_two_partial_evaluations_combine_into_the_whole(
+    enu_areas, kourou, footprint_centre_m, nominal_m, iip_m
+) -> None:
+    """The footprint and nominal at one time, the IIP at another: their combination is the
+    status against all three (to 1e-4 of the margin: each evaluation has its own plane)."""
+    limits = _limits(
+        enu_areas,
+        ("box", KEEP_OUT, enu_areas.square(50e3, 0.0, 10e3)),
+        ("lane", CORRIDOR, [(-20e3, -30e3), (150e3, -30e3), (150e3, 30e3), (-20e3, 30e3)]),
+    )
+    footprint = Point(*footprint_centre_m).buffer(8e3, 64)
+    nominal, iip = [*nominal_m, 0.0], [*iip_m, 0.0]
+    held = evaluate_limits(limits, kourou, nominal_enu_m=nominal, footprint_enu=footprint)
+    live = evaluate_limits(limits, kourou, iip_enu_m=iip)
+    whole = evaluate_limits(
+        limits, kourou, nominal_enu_m=nominal, iip_enu_m=iip, footprint_enu=footprint
+    )
+    for combined in (combine_statuses(live, held), combine_statuses(held, live)):
+        for got, want in zip(combined, whole, strict=True):
+            assert got.violated == want.violated, (got, want)
+            assert (got.nominal_inside, got.iip_inside, got.footprint_intersects) == (
+                want.nominal_inside,
+                want.iip_inside,
+                want.footprint_intersects,
+            )
+            assert got.margin_m == pytest.approx(want.margin_m, rel=1e-4)
+
+
+def test_combining_statuses_of_other_areas_is_refused(enu_areas, kourou) -> None:
+    one = _limits(enu_areas, ("a", KEEP_OUT, enu_areas.square(50e3, 0.0, 1e3)))
+    other = _limits(enu_areas, ("b", KEEP_OUT, enu_areas.square(50e3, 0.0, 1e3)))
+    with pytest.raises(ValueError, match="different limit sets"):
+        combine_statuses(
+            evaluate_limits(one, kourou, iip_enu_m=[0.0, 0.0, 0.0]),
+            evaluate_limits(other, kourou, iip_enu_m=[0.0, 0.0, 0.0]),
+        )
+    # nothing that can violate on either side: no margin
+    (status,) = combine_statuses(evaluate_limits(one, kourou), evaluate_limits(one, kourou))
+    assert status.margin_m is None and not status.violated

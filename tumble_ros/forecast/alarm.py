@@ -47,6 +47,7 @@ from tumble_ros.forecast.limits import (
     LimitsInPlane,
     LimitStatus,
     check_limits,
+    combine_statuses,
     forecast_in_plane,
     limits_in_plane,
 )
@@ -439,6 +440,28 @@ def evaluate_alarm(
     return AlarmResult(
         stamp_s=stamp_s,
         state=overall_state(statuses, times, settings.warning_s),
+        statuses=tuple(statuses),
+        times_to_violation_s=tuple(times),
+    )
+
+
+def combine_alarm(alarm: AlarmResult, held: Sequence[LimitStatus], warning_s: float) -> AlarmResult:
+    """The alarm of the IIP's track together with statuses evaluated elsewhere.
+
+    ``alarm`` is `evaluate_alarm` of the track alone (its IIP); ``held`` the same areas'
+    statuses against the latest footprint and nominal impact (`evaluate_limits` at the
+    footprint's refresh). Each area's status is their `combine_statuses`; its time to violation
+    is 0 when the combined status is violated, else the track's crossing time; the state follows
+    (`overall_state`).
+    """
+    statuses = combine_statuses(alarm.statuses, held)
+    times = [
+        0.0 if status.violated else time
+        for status, time in zip(statuses, alarm.times_to_violation_s, strict=True)
+    ]
+    return AlarmResult(
+        stamp_s=alarm.stamp_s,
+        state=overall_state(statuses, times, warning_s),
         statuses=tuple(statuses),
         times_to_violation_s=tuple(times),
     )

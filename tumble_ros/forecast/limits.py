@@ -588,3 +588,52 @@ def limit_features(
             }
         )
     return features
+
+
+def combine_statuses(
+    first: Sequence[LimitStatus], second: Sequence[LimitStatus]
+) -> list[LimitStatus]:
+    """Each area's status against everything two evaluations looked at between them.
+
+    The node evaluates the footprint and the nominal impact at each refresh of the footprint, and
+    the vacuum IIP at the IIP's own rate; this is the status against all three. The margin over
+    several violators is the smaller of their margins whatever each one's sign (clear: the
+    smallest distance; violated: minus the largest depth, and a violation beats any clearance),
+    so the combined margin is the smaller of the two (None counts as nothing that can violate);
+    the flags are taken from the evaluation that has them (the first's when both do).
+
+    Parameters
+    ----------
+    first, second : sequence of LimitStatus
+        Statuses of the same areas in the same order (`check_limits` of one limit set).
+
+    Raises
+    ------
+    ValueError
+        If the two do not list the same areas.
+    """
+    if [s.name for s in first] != [s.name for s in second]:
+        raise ValueError(
+            "statuses of different limit sets: "
+            f"{[s.name for s in first]} and {[s.name for s in second]}"
+        )
+    combined = []
+    for a, b in zip(first, second, strict=True):
+        margins = [m for m in (a.margin_m, b.margin_m) if m is not None]
+        margin = min(margins) if margins else None
+        combined.append(
+            LimitStatus(
+                name=a.name,
+                kind=a.kind,
+                nominal_inside=a.nominal_inside
+                if a.nominal_inside is not None
+                else b.nominal_inside,
+                iip_inside=a.iip_inside if a.iip_inside is not None else b.iip_inside,
+                footprint_intersects=a.footprint_intersects
+                if a.footprint_intersects is not None
+                else b.footprint_intersects,
+                violated=margin is not None and margin <= 0.0,
+                margin_m=margin,
+            )
+        )
+    return combined
