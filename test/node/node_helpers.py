@@ -387,12 +387,18 @@ class Climb:
         e = np.array([*self.horizontal, 0.0])
         return self.speed_m_s * (math.cos(g) * e + math.sin(g) * np.array([0.0, 0.0, 1.0]))
 
-    def messages(self, now_ns: int) -> tuple[PoseStamped, TwistStamped]:
+    def state(self, now_ns: int) -> VehicleState:
+        """The state the messages of ``now_ns`` carry (the node's seconds of that stamp)."""
         t = now_ns / NS - self.t0_s
-        position = np.array(self.start_m) + self.velocity * t
         q = quaternion_from_heading_pitch(
             math.radians(self.heading_deg), math.radians(self.gamma_deg + 5.0)
         )
+        position = np.array(self.start_m) + self.velocity * t
+        return VehicleState(seconds(now_ns), position, self.velocity, np.asarray(q), np.zeros(3))
+
+    def messages(self, now_ns: int) -> tuple[PoseStamped, TwistStamped]:
+        state = self.state(now_ns)
+        position, q = state.position_m, state.orientation_xyzw
         sec, nanosec = divmod(now_ns, NS)
         pose = PoseStamped()
         pose.header.frame_id = WORLD

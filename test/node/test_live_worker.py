@@ -101,7 +101,7 @@ def test_the_worker_warms_up_answers_ticks_and_skips_a_tick_while_busy() -> None
         client.wait(lambda: len(client.updates) == 1, "the first refresh")
         first = client.updates[0]
         assert first.seq == 1 and first.ensemble_size == 64 and first.stamp_s == 100.0
-        assert first.outline_enu_m.shape[0] >= 3 and first.iip_enu_m is not None
+        assert first.outline_enu_m.shape[0] >= 3 and first.iip_drag_enu_m is not None
         assert json.loads(first.geojson)["properties"]["refresh_seq"] == 1
 
         # A large ensemble keeps the worker busy: the next tick is skipped, not queued.

@@ -2,15 +2,19 @@
 
 The installed predictor runs with ``footprint.rate_hz`` 5 and a live footprint of 256 members
 (``footprint.ensemble_size``, as many as the termination's ``ensemble.size``: the load these
-timings were set for), computed in the node's worker process; the shipped config otherwise. The
-probe streams a vehicle climbing north-east at 50 Hz, stamped with the present,
-and follows ``debris/iip``, ``debris/footprint`` and ``debris/footprint_geojson`` with each
-message's source timestamp (the node's publication time, from DDS), so that the order of two
-publications on different topics can be told apart from their arrival.
+timings were set for), computed in the node's worker process; the shipped config otherwise
+(``iip.rate_hz`` 10). The probe streams a vehicle climbing north-east at 50 Hz, stamped with the
+present, and follows ``debris/iip`` (the vacuum IIP, at its own rate), ``debris/iip_drag`` (the
+drag-aware one, with each refresh), ``debris/footprint`` and ``debris/footprint_geojson`` with
+each message's source timestamp (the node's publication time, from DDS), so that the order of
+two publications on different topics can be told apart from their arrival.
 
 Tolerances:
 - the refresh rate: 5 Hz over 3 s of publication stamps is 15 refreshes; +-2 allows for the
-  scheduler of a loaded test machine (a refresh is tens of ms of a 200 ms period).
+  scheduler of a loaded test machine (a refresh is tens of ms of a 200 ms period). The vacuum
+  IIP at 10 Hz over the same 3 s: 30, +-4 (a tick that finds no new state publishes nothing).
+- the vacuum IIP against `vacuum_iip` of the streamed state at the message's stamp: 1e-3 m (the
+  same closed form on the same numbers; the state is a sample, sent as float64).
 - the fix's covariance against the impact points received, turned into the ENU axes at the fix:
   1e-6 of its largest element. The node computes it from the same float64 points (the wire
   carries them as float64 too) and turns it with the same closed-form ENU axes.
@@ -42,6 +46,8 @@ from visualization_msgs.msg import Marker
 from tumble_ros.forecast.geodesy import geodetic_to_enu
 from tumble_ros.forecast.geojson import validate_rfc7946
 from tumble_ros.node.footprint_worker import footprint_outline
+from tumble_ros.node.live_decisions import state_iip
+from tumble_ros.physics.fall import FallModel
 
 pytestmark = pytest.mark.ros
 
@@ -55,6 +61,10 @@ PREDICTOR_ARGS = [
 ]
 COUNT_PERIOD_S = 3.0
 COUNT_TOLERANCE = 2
+IIP_RATE_HZ = float(PARAMETERS["iip.rate_hz"])
+IIP_COUNT_TOLERANCE = 4
+IIP_TOL_M = 1e-3
+MODEL = FallModel.from_parameters(PARAMETERS)
 #: Members of a refresh that takes a while (about a second on two cores).
 LARGE_ENSEMBLE = 20000
 GROUND_M = float(PARAMETERS["ground_altitude_m"])
@@ -93,6 +103,7 @@ class Received:
 #: executor falls behind still sees every message (a depth of 1 overwrote unread ones).
 LIVE_TOPICS: dict[str, tuple[type, int, bool]] = {
     "debris/iip": (PointStamped, 100, True),
+    "debris/iip_drag": (PointStamped, 100, True),
     "debris/footprint": (PolygonStamped, 100, True),
     "debris/footprint_geojson": (String, 100, True),
     "debris/nominal_impact": (PointStamped, 100, True),
@@ -242,12 +253,19 @@ def test_footprints_and_iips_come_at_the_rate_and_move_with_the_vehicle(
             for item in live.since(topic, start[topic])
             if first.published_ns <= item.published_ns < end_ns
         ]
-        for topic in ("debris/footprint_geojson", "debris/iip", "debris/footprint")
+        for topic in (
+            "debris/footprint_geojson",
+            "debris/iip_drag",
+            "debris/footprint",
+            "debris/iip",
+        )
     }
     expected = round(RATE_HZ * COUNT_PERIOD_S)
-    for topic, items in period.items():
-        assert abs(len(items) - expected) <= COUNT_TOLERANCE, (topic, len(items))
-
+    for topic in ("debris/footprint_geojson", "debris/iip_drag", "debris/footprint"):
+        assert abs(len(period[topic]) - expected) <= COUNT_TOLERANCE, (topic, len(period[topic]))
+    # the vacuum IIP: with every state, throttled by iip.rate_hz
+    iip_expected = round(IIP_RATE_HZ * COUNT_PERIOD_S)
+    assert abs(len(period["debris/iip"]) - iip_expected) <= IIP_COUNT_TOLERANCE
     documents = [geojson(item) for item in period["debris/footprint_geojson"]]
     for document in documents:
         validate_rfc7946(document)
@@ -257,22 +275,48 @@ def test_footprints_and_iips_come_at_the_rate_and_move_with_the_vehicle(
         landed = ENSEMBLE_SIZE - p["members_without_impact"]
         assert sum(p["fall_modes"].values()) == landed
         kinds = [f["properties"]["kind"] for f in document["features"]]
-        assert kinds == ["footprint", "iip", "impact_points"]
-        assert document["features"][2]["properties"]["count"] == landed
+        assert kinds == ["footprint", "iip", "iip_drag", "impact_points"]
+        assert document["features"][3]["properties"]["count"] == landed
+        assert p["iip_status"] == "impact" and p["iip_fall_time_s"] > 0.0
+        assert p["iip_impact_stamp_s"] == pytest.approx(p["stamp_s"] + p["iip_fall_time_s"])
+        assert p["iip_drag_impact_stamp_s"] == pytest.approx(
+            p["stamp_s"] + p["iip_drag_fall_time_s"]
+        )
+        # no limits, no population configured
+        assert p["limits_state"] is None and p["risk"] is None
         assert p["refresh_started_s"] <= p["refresh_computed_s"]
     seqs = [d["properties"]["refresh_seq"] for d in documents]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
 
-    # Each refresh's IIP and footprint carry its state's instant; the IIP is the GeoJSON's.
+    # Each refresh's drag-aware IIP and footprint carry its state's instant; the drag-aware IIP
+    # is the GeoJSON's iip_drag.
     by_stamp = {round(d["properties"]["stamp_s"] * NS): d for d in documents}
-    iips = period["debris/iip"]
+    iips = period["debris/iip_drag"]
     for item in iips:
         assert item.msg.header.frame_id == WORLD and item.msg.point.z == GROUND_M
         document = by_stamp.get(stamp_ns_of(item.msg.header.stamp))
         if document is not None:
-            lon, lat, height = document["features"][1]["geometry"]["coordinates"]
+            lon, lat, height = document["features"][2]["geometry"]["coordinates"]
             east, north, _ = geodetic_to_enu(lat, lon, height, ORIGIN)
             assert math.hypot(east - item.msg.point.x, north - item.msg.point.y) < 0.01
+    # The vacuum IIP is the closed form of the streamed state at its stamp (the GeoJSON's iip
+    # likewise for the refresh's state); it lands beyond the drag-aware one (no air).
+    for item in period["debris/iip"]:
+        stamp_ns = stamp_ns_of(item.msg.header.stamp)
+        expected = state_iip(MODEL, vehicle.state(stamp_ns)).enu_m
+        assert expected is not None and item.msg.header.frame_id == WORLD
+        got = [item.msg.point.x, item.msg.point.y, item.msg.point.z]
+        np.testing.assert_allclose(got, expected, rtol=0.0, atol=IIP_TOL_M)
+    for document in documents:
+        lon, lat, height = document["features"][1]["geometry"]["coordinates"]
+        east, north, _ = geodetic_to_enu(lat, lon, height, ORIGIN)
+        stamp_ns = round(document["properties"]["stamp_s"] * NS)
+        expected = state_iip(MODEL, vehicle.state(stamp_ns)).enu_m
+        assert expected is not None
+        assert math.hypot(east - expected[0], north - expected[1]) < 0.01
+    drag = np.array([iips[-1].msg.point.x, iips[-1].msg.point.y])
+    vacuum = period["debris/iip"][-1].msg.point
+    assert np.hypot(vacuum.x, vacuum.y) > np.hypot(*drag)
     footprints = period["debris/footprint"]
     for item in footprints:
         points = item.msg.polygon.points
@@ -299,9 +343,9 @@ def test_footprints_and_iips_come_at_the_rate_and_move_with_the_vehicle(
         "debris/markers", lambda m: any(k.ns == "footprint" for k in m.markers)
     ).markers
     kinds = {(m.ns, m.id): m for m in markers}
-    outline, iip = kinds[("footprint", 0)], kinds[("iip", 0)]
+    outline, iip, iip_drag = kinds[("footprint", 0)], kinds[("iip", 0)], kinds[("iip_drag", 0)]
     assert outline.type == Marker.LINE_STRIP and outline.points[0] == outline.points[-1]
-    assert iip.type == Marker.SPHERE
+    assert iip.type == Marker.SPHERE and iip_drag.type == Marker.SPHERE
 
     _, _, values = probe.wait_diagnostic(
         lambda level, message, values: int(values.get("footprint_refreshes", "0")) > 0
@@ -379,7 +423,8 @@ def test_a_termination_during_a_refresh_is_answered_before_that_refresh_goes_out
     computing; then the record must have been published before that refresh's messages. (On a
     loaded machine the termination may come between two refreshes: then try again. The latched
     writers keep one message: one that the probe missed while a large GeoJSON was in transit
-    is not sent again, so an attempt whose IIP and polygon both went missing is tried again.)"""
+    is not sent again, so an attempt whose drag-aware IIP and polygon both went missing is tried
+    again.)"""
     ATTEMPTS = 8  # noqa: N806
     set_parameters(probe, footprint__ensemble_size=LARGE_ENSEMBLE)
     try:
@@ -408,7 +453,7 @@ def test_a_termination_during_a_refresh_is_answered_before_that_refresh_goes_out
                 stamp = round(p["stamp_s"] * NS)
                 same_refresh = [
                     item.published_ns
-                    for topic in ("debris/footprint", "debris/iip")
+                    for topic in ("debris/footprint", "debris/iip_drag")
                     for item in live.since(topic)
                     if stamp_ns_of(item.msg.header.stamp) == stamp
                 ]

@@ -504,6 +504,10 @@ def termination_record(
     coalesced_into: int | None = None,
     latency_s: float | None = None,
     warnings: Sequence[str] = (),
+    footprint: Mapping[str, Any] | None = None,
+    limits: Sequence[Mapping[str, Any]] | None = None,
+    risk: Mapping[str, Any] | None = None,
+    alarm: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The ``debris/forecast`` audit record of one termination, as a JSON-ready dict.
 
@@ -544,6 +548,16 @@ def termination_record(
     impact points published on ``debris/impact_points``.
     warnings : sequence of str, optional
         Where the forecast leaves its models' validity (`tumble_ros.forecast.validity`).
+    footprint : mapping, optional
+        What a footprint of the termination's own impact points claims (``containment``,
+        ``confidence``, ``confidence_achieved``, ``area_m2``, ``warnings``, ...).
+    limits : sequence of mapping, optional
+        Each limit area's status as the node's alarm holds it (`LimitStatus.as_dict`, with
+        ``time_to_violation_s``).
+    risk : mapping, optional
+        The latest conditional casualty expectation (`RiskResult.as_dict`).
+    alarm : mapping, optional
+        The node's alarm at the termination (``state``, ``stamp_s``).
     """
     record: dict[str, Any] = {
         "seq": int(seq),
@@ -571,6 +585,10 @@ def termination_record(
         "fall_modes": None,
         "solve_time_s": None,
         "ensemble_solve_time_s": None,
+        "footprint": None if footprint is None else dict(footprint),
+        "limits": None if limits is None else [dict(entry) for entry in limits],
+        "risk": None if risk is None else dict(risk),
+        "alarm": None if alarm is None else dict(alarm),
         "latency_s": finite_or_none(latency_s),
         "warnings": [str(w) for w in warnings],
     }

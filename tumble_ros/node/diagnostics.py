@@ -7,9 +7,12 @@ and the audit trail, into one ``DiagnosticStatus`` (``predictor: debris forecast
 
 The level: ERROR for a failed last forecast, a fault in the last `FAULT_ERROR_S` (an exception
 that a callback, timer, service or worker raised: :mod:`tumble_ros.node.guard`), a record that
-could not be written to the audit file in that time, or a failed configure; WARN for anything
-else worth a look (no or stale state, rejected or corrected input, validity warnings, a skipped
-or failing footprint refresh, a restarted footprint worker, the node not active); OK otherwise.
+could not be written to the audit file in that time, a failed configure, or a limit area
+violated (the alarm's ``violation``); WARN for anything else worth a look (no or stale state,
+rejected or corrected input, validity warnings, a skipped or failing footprint refresh, a
+restarted footprint worker, the node not active, the alarm's ``warning``, a vacuum IIP without
+an impact, a casualty expectation above ``risk.limit``, a footprint that achieves less confidence
+than ``footprint.confidence``); OK otherwise.
 """
 
 from __future__ import annotations
@@ -153,6 +156,9 @@ class Sources:
         The footprint worker's part of the values and its problem (a WARN), or None.
     audit : callable
         The audit trail's part of the values.
+    decisions : callable
+        The vacuum IIP's, the alarm's, the risk's and the footprint claim's part: values,
+        problems (WARN) and errors (ERROR); None when unconfigured.
     """
 
     now_s: Callable[[], float]
@@ -162,6 +168,7 @@ class Sources:
     terminations: Callable[[], int]
     live: Callable[[], tuple[dict[str, object], str | None] | None]
     audit: Callable[[], dict[str, object]]
+    decisions: Callable[[], tuple[dict[str, object], list[str], list[str]] | None] = lambda: None
 
 
 class Diagnostics:
@@ -253,6 +260,12 @@ class Diagnostics:
         if live is not None:
             live_values, live_problem = live
             values.update(live_values)
+        decided = sources.decisions()
+        decision_problems: list[str] = []
+        decision_errors: list[str] = []
+        if decided is not None:
+            decision_values, decision_problems, decision_errors = decided
+            values.update(decision_values)
 
         errors: list[str] = []
         problems: list[str] = []
@@ -266,6 +279,7 @@ class Diagnostics:
             errors.append(f"audit file: {last_audit_error}")
         if last_status == "error":
             errors.append(f"last forecast failed: {last_error}")
+        errors.extend(decision_errors)
         if last_status == "no_impact":
             problems.append(f"last forecast: {last_reason}")
         problems.extend(f"last forecast: {warning}" for warning in last_warnings)
@@ -280,6 +294,7 @@ class Diagnostics:
             problems.append("vehicle state messages corrected or held back (see last_note)")
         if live_problem:
             problems.append(live_problem)
+        problems.extend(decision_problems)
         level = "ERROR" if errors else "WARN" if problems else "OK"
         message = "; ".join([*errors, *problems]) or "ready: vehicle state fresh"
         return level, message, values

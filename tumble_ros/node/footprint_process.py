@@ -22,9 +22,10 @@ pipe, one at a time:
   paper's first base configuration, answered with its result, which the node publishes through
   its real output path while ``configure`` runs (the lifecycle publishers drop it), so that
   every stage has had its first pass;
-- a refresh (:class:`RefreshRequest`: the state at the tick, the tick's stamp, the
-  configuration's version), answered with a :class:`LiveUpdate`: what the node publishes, and
-  small (the outline, the IIP, the GeoJSON text), not the ensemble.
+- a refresh (:class:`RefreshRequest`: the state at the tick, its look-ahead, the tick's stamp,
+  the configuration's version, the alarm's latest times to violation), answered with a
+  :class:`LiveUpdate`: what the node publishes, and small (the outline, the drag-aware IIP, the
+  rolling footprint's polygon, the decisions, the GeoJSON text), not the ensemble.
 
 The node's side (the ticks, the answers, restarts) is :mod:`tumble_ros.node.live_worker`.
 """
@@ -41,6 +42,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from shapely.geometry import MultiPolygon, Polygon
 
 from tumble_ros.forecast.live_footprint import FootprintTracker
 from tumble_ros.forecast.planar_state import (
@@ -56,6 +58,7 @@ from tumble_ros.node.footprint_worker import (
     FootprintUpdate,
     compute_update,
 )
+from tumble_ros.node.live_decisions import RefreshDecisions
 from tumble_ros.physics.fall import BASE_CONFIGURATION
 
 #: How much nicer than the node the worker process runs: the most there is (besides its
@@ -87,12 +90,14 @@ class LiveUpdate:
         The state's instant, s (ROS clock): the stamp of every message of the refresh.
     tick_stamp_s : float
         The tick it was computed for, s (ROS clock).
-    iip_enu_m : numpy.ndarray, shape (3,), or None
-        The nominal body's impact point (member 0), world frame, m.
-    iip_fall_time_s : float or None
+    iip_drag_enu_m : numpy.ndarray, shape (3,), or None
+        The drag-aware IIP: the nominal body's impact point (member 0), world frame, m.
+    iip_drag_fall_time_s : float or None
         Its fall time, s.
     outline_enu_m : numpy.ndarray, shape (n, 2)
         One ring around the rolling footprint, m (`footprint_outline`).
+    footprint_enu : shapely.Polygon or shapely.MultiPolygon or None
+        The rolling footprint itself, world ENU east/north m.
     ground_altitude_m : float
         World z of the ground, m.
     geojson : str
@@ -105,20 +110,27 @@ class LiveUpdate:
         Members of the refresh's ensemble.
     config_version : int
         The configuration it was made with.
+    decisions : RefreshDecisions
+        The vacuum IIP of the state, the limits, the risk and the footprint's claim.
+    reset : bool
+        Whether the tick's clock had gone back by more than the window, emptying the union.
     """
 
     seq: int
     stamp_s: float
     tick_stamp_s: float
-    iip_enu_m: FloatArray | None
-    iip_fall_time_s: float | None
+    iip_drag_enu_m: FloatArray | None
+    iip_drag_fall_time_s: float | None
     outline_enu_m: FloatArray
+    footprint_enu: Polygon | MultiPolygon | None
     ground_altitude_m: float
     geojson: str
     refresh_time_s: float
     states_in_window: int
     ensemble_size: int
     config_version: int
+    decisions: RefreshDecisions
+    reset: bool = False
 
     @classmethod
     def of(cls, update: FootprintUpdate, config_version: int) -> LiveUpdate:
@@ -126,27 +138,33 @@ class LiveUpdate:
             seq=update.seq,
             stamp_s=update.stamp_s,
             tick_stamp_s=update.started_stamp_s,
-            iip_enu_m=update.iip_enu_m,
-            iip_fall_time_s=update.iip_fall_time_s,
+            iip_drag_enu_m=update.iip_drag_enu_m,
+            iip_drag_fall_time_s=update.iip_drag_fall_time_s,
             outline_enu_m=update.outline_enu_m,
+            footprint_enu=update.refresh.rolling,
             ground_altitude_m=update.ground_altitude_m,
             geojson=update.geojson,
             refresh_time_s=update.refresh_time_s,
             states_in_window=update.refresh.states_in_window,
             ensemble_size=update.refresh.current.impacts.size,
             config_version=config_version,
+            decisions=update.decisions,
+            reset=update.refresh.reset,
         )
 
 
 @dataclass(frozen=True)
 class RefreshRequest:
-    """A tick: the state to compute, the configuration's version, and the test-only fault."""
+    """A tick: the state to compute (and its look-ahead), the configuration's version, the
+    alarm's latest times to violation by area (s), and the test-only fault."""
 
     seq: int
     config_version: int
     lookup: StateAtInstant
     tick_stamp_s: float
     inject_fault: bool = False
+    lead: VehicleState | None = None
+    times_to_violation: tuple[tuple[str, float | None], ...] = ()
 
 
 # --------------------------------------------------------------------------------------------
@@ -219,6 +237,8 @@ class _Engine:
             # The worker has no ROS clock: the computation's end is the tick plus its wall time.
             lambda: request.tick_stamp_s + (time.monotonic() - began),
             self._previous_axis,
+            lead=request.lead,
+            times=dict(request.times_to_violation),
         )
         nominal = update.refresh.current.members.nominal
         if nominal.plane_source in ("velocity", "body_axis"):

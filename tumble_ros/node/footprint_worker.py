@@ -1,16 +1,19 @@
 """One refresh of the live safety picture: what the footprint worker process computes.
 
 A refresh samples and integrates the debris ensemble (``footprint.ensemble_size`` members) around
-the vehicle state at a tick, takes the containment polygon of the impacts and folds it into the
-rolling union of the last ``footprint.window_s`` (:mod:`tumble_ros.forecast.live_footprint`), and
-writes the result's GeoJSON (:func:`compute_update`, giving a :class:`FootprintUpdate`).
+the vehicle state at a tick, and around that state ``footprint.lead_s`` ahead, takes the
+containment polygons of their impacts and folds them into the rolling union of the last
+``footprint.window_s`` of the node's clock (:mod:`tumble_ros.forecast.live_footprint`), makes its
+decisions (the vacuum IIP, the limits, the casualty expectation:
+:mod:`tumble_ros.node.live_decisions`) and writes the result's GeoJSON (:func:`compute_update`,
+giving a :class:`FootprintUpdate`).
 :class:`FootprintConfig` is what a refresh is made with, built from the node's configuration and
 sent to the worker process as it is (plain picklable data).
 
 Parameters take effect at the next refresh. A change of ``footprint.window_s`` only re-trims the
 union; a change of anything else a held footprint depends on (model, vehicle, ground, origin,
-``ensemble.*``, the footprint's ensemble size, containment, margin, hull) starts the union
-afresh (:attr:`FootprintConfig.union_key`), so that it never mixes footprints of two definitions.
+``ensemble.*``, the footprint's ensemble size, containment, confidence, margin, hull, look-ahead)
+starts the union afresh (:attr:`FootprintConfig.union_key`), so that it never mixes footprints of two definitions.
 
 The process, its client in the node and the ticks are :mod:`tumble_ros.node.live_worker`'s. No
 ROS here.
@@ -27,6 +30,7 @@ import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
+from tumble_ros.forecast.catalogue import vehicle_reference_area_m2
 from tumble_ros.forecast.ensemble import integrate_ensemble
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import to_json
@@ -40,9 +44,17 @@ from tumble_ros.forecast.live_footprint import (
     TimedPause,
     refresh_geojson,
 )
-from tumble_ros.forecast.planar_state import FloatArray
+from tumble_ros.forecast.planar_state import FloatArray, VehicleState
 from tumble_ros.forecast.state_history import StateAtInstant
-from tumble_ros.forecast.termination import EnsembleSpec, finite_or_none, parameters_hash
+from tumble_ros.forecast.termination import EnsembleSpec, parameters_hash
+from tumble_ros.node.live_decisions import (
+    DecisionSettings,
+    RefreshDecisions,
+    Times,
+    decide,
+    live_geojson,
+)
+from tumble_ros.node.resources import Resources
 from tumble_ros.physics.fall import FallModel
 
 #: The shortest rolling window, s: ``footprint.window_s = 0`` means the current state's own
@@ -62,6 +74,13 @@ _KEEPING_THE_UNION = frozenset(
         "audit.max_bytes",
         "audit.keep",
         "debug.inject_fault",
+        # what the refreshes decide beside the footprint, not the footprint itself
+        "iip.rate_hz",
+        "limits.geojson",
+        "limits.horizon_s",
+        "limits.warning_s",
+        "risk.population_geojson",
+        "risk.limit",
     }
 )
 
@@ -77,6 +96,9 @@ class ParameterSet(Protocol):
 
     @property
     def origin(self) -> GeodeticOrigin: ...
+
+    @property
+    def resources(self) -> Resources: ...
 
 
 @dataclass(frozen=True)
@@ -98,6 +120,9 @@ class FootprintConfig:
         The world frame's origin, for the GeoJSON.
     union_key : str
         Fingerprint of the parameters a held footprint depends on.
+    decisions : DecisionSettings
+        What the refreshes decide beside the footprint with (limits, population, risk limit):
+        :mod:`tumble_ros.node.live_decisions`.
     """
 
     rate_hz: float
@@ -106,6 +131,7 @@ class FootprintConfig:
     model: FallModel
     origin: GeodeticOrigin
     union_key: str
+    decisions: DecisionSettings
 
     @classmethod
     def of(cls, parameters: ParameterSet) -> FootprintConfig:
@@ -126,11 +152,18 @@ class FootprintConfig:
             union_key=parameters_hash(
                 {k: v for k, v in values.items() if k not in _KEEPING_THE_UNION}
             ),
+            decisions=DecisionSettings.from_parameters(
+                values,
+                parameters.resources.limits,
+                parameters.resources.population,
+                vehicle_reference_area_m2(values),
+            ),
         )
 
     @property
     def ground_altitude_m(self) -> float:
-        return float(self.model.settings.ground_altitude_m)
+        """World z of the flat ground, m (``ground_altitude_m - origin.altitude_m``)."""
+        return float(self.model.settings.ground_z_m)
 
 
 def footprint_outline(footprint: Footprint | None) -> FloatArray:
@@ -178,6 +211,8 @@ class FootprintUpdate:
         World z of the ground, m.
     geojson : str
         The FeatureCollection (RFC 7946), compact JSON.
+    decisions : RefreshDecisions
+        The vacuum IIP, the limits and the risk of the refresh.
     """
 
     seq: int
@@ -189,6 +224,7 @@ class FootprintUpdate:
     outline_enu_m: FloatArray
     ground_altitude_m: float
     geojson: str
+    decisions: RefreshDecisions
 
     @property
     def stamp_s(self) -> float:
@@ -196,12 +232,13 @@ class FootprintUpdate:
         return self.lookup.stamp_s
 
     @property
-    def iip_enu_m(self) -> FloatArray | None:
-        """The nominal body's impact point (member 0), world frame, m; None without one."""
+    def iip_drag_enu_m(self) -> FloatArray | None:
+        """The drag-aware IIP: the nominal body's impact point (member 0), world frame, m;
+        None without one."""
         return self.refresh.current.iip_enu_m
 
     @property
-    def iip_fall_time_s(self) -> float | None:
+    def iip_drag_fall_time_s(self) -> float | None:
         """The nominal body's fall time, s; None without an impact."""
         return self.refresh.current.iip_fall_time_s
 
@@ -215,10 +252,14 @@ def compute_update(
     now_s: Callable[[], float],
     previous_axis: FloatArray | None = None,
     *,
+    lead: VehicleState | None = None,
+    times: Times | None = None,
     integrate: Integrate = integrate_ensemble,
     pause: Pause = lambda: None,
 ) -> FootprintUpdate:
-    """One refresh: the ensemble around ``lookup.state``, folded into ``tracker``; its GeoJSON.
+    """One refresh: the ensemble around ``lookup.state`` (and around ``lead``), folded into
+    ``tracker`` on the tick's clock; its decisions (`~tumble_ros.node.live_decisions.decide`)
+    and its GeoJSON.
 
     Parameters
     ----------
@@ -231,11 +272,18 @@ def compute_update(
     seq : int
         The refresh's number.
     started_stamp_s : float
-        When the refresh started, s (ROS clock).
+        When the refresh started, s (ROS clock): the tick. The rolling window follows it
+        (`FootprintTracker.advance`), and a jump back by more than the window empties it.
     now_s : callable
         The ROS clock, s, for the end of the computation.
     previous_axis : numpy.ndarray, shape (3,), optional
         The last usable plane axis, for a vertical rise.
+    lead : VehicleState, optional
+        The state ``footprint.lead_s`` ahead (`~tumble_ros.forecast.live_footprint.lead_state`):
+        its footprint joins the union under ``lookup``'s stamp.
+    times : mapping, optional
+        Each limit area's time to violation as the node's alarm last had it, s, for the
+        areas' colours in the GeoJSON.
     integrate : callable, optional
         Runs the ensemble's batch kernel (`FootprintTracker.refresh`); default on this thread.
     pause : callable, optional
@@ -258,10 +306,15 @@ def compute_update(
         ensemble.seed,  # the base seed: each state's ensemble has its own (refresh_seed)
         replace(settings, window_s=max(settings.window_s, MIN_WINDOW_S)),
         previous_axis,
+        now_s=started_stamp_s,
+        lead=lead,
         integrate=integrate,
         pause=timed_pause,
     )
-    iip_fall_time = refresh.current.iip_fall_time_s
+    timed_pause()
+    decisions = decide(
+        config.decisions, settings, config.model, config.origin, refresh, lookup.state
+    )
     timed_pause()
     document = refresh_geojson(
         refresh, config.origin, config.model.settings.kind, settings, config.ground_altitude_m
@@ -277,12 +330,19 @@ def compute_update(
             "refresh_computed_s": computed_stamp,
             "refresh_time_s": refresh_time,
             "state_method": lookup.method,
-            "iip_fall_time_s": finite_or_none(iip_fall_time),
-            "iip_impact_stamp_s": None
-            if iip_fall_time is None
-            else finite_or_none(lookup.stamp_s + iip_fall_time),
+            "lead_s": settings.lead_s if lead is not None else 0.0,
+            "window_reset": refresh.reset,
             "footprint_parts": _parts(refresh.rolling),
         },
+    )
+    live_geojson(
+        document,
+        decisions,
+        config.decisions,
+        config.model.settings.ground_altitude_m,
+        refresh.current.iip_fall_time_s,
+        lookup.stamp_s,
+        {} if times is None else times,
     )
     return FootprintUpdate(
         seq=seq,
@@ -294,6 +354,7 @@ def compute_update(
         outline_enu_m=footprint_outline(refresh.rolling),
         ground_altitude_m=config.ground_altitude_m,
         geojson=to_json(document),
+        decisions=decisions,
     )
 
 

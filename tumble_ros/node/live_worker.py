@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
+from tumble_ros.forecast.planar_state import VehicleState
 from tumble_ros.forecast.state_history import StateAtInstant
 from tumble_ros.node.footprint_process import (
     WORKER_NICENESS,
@@ -241,16 +242,24 @@ class LiveWorker:
                 self._config = config
                 self._version += 1
 
-    def skip(self, reason: str, busy: bool = False) -> None:
-        """A tick that was not computed, and why."""
+    def skip(self, reason: str, busy: bool = False, count: int = 1) -> None:
+        """``count`` ticks that were not computed, and why."""
         with self._lock:
-            self._skipped += 1
+            self._skipped += count
             if busy:
-                self._skipped_busy += 1
+                self._skipped_busy += count
             self._last_skip_reason = reason
 
-    def tick(self, lookup: StateAtInstant, tick_stamp_s: float, inject_fault: bool = False) -> bool:
-        """Send the refresh of one tick; False when it is skipped (the worker is busy).
+    def tick(
+        self,
+        lookup: StateAtInstant,
+        tick_stamp_s: float,
+        inject_fault: bool = False,
+        lead: VehicleState | None = None,
+        times_to_violation: tuple[tuple[str, float | None], ...] = (),
+    ) -> bool:
+        """Send the refresh of one tick (its state, the state's look-ahead, the alarm's times
+        to violation); False when it is skipped (the worker is busy).
 
         Raises
         ------
@@ -278,7 +287,15 @@ class LiveWorker:
                     assert self._config is not None
                     connection.send(("config", self._version, self._config))
                     self._sent_version = self._version
-                request = RefreshRequest(seq, self._version, lookup, tick_stamp_s, inject_fault)
+                request = RefreshRequest(
+                    seq,
+                    self._version,
+                    lookup,
+                    tick_stamp_s,
+                    inject_fault,
+                    lead=lead,
+                    times_to_violation=times_to_violation,
+                )
                 connection.send(("refresh", request))
             except (OSError, EOFError):  # the worker died: the client's thread restarts it
                 self._skipped += 1

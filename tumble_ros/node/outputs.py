@@ -4,9 +4,13 @@
 ``configure`` and released at ``cleanup``: silent outside ``active`` (a message handed to them
 then is built and dropped, which is how the warm-up of ``configure`` runs the real conversions
 without publishing). It publishes a termination's outputs in their order (the nominal impact
-first, then the ensemble's impact points and fix, the path, the markers) and the live picture
-of a footprint refresh (IIP, footprint, GeoJSON, markers). A new output is one publisher here
-and its conversion (:mod:`tumble_ros.node.conversions`, :mod:`tumble_ros.node.markers`).
+first, then the ensemble's impact points and fix, the path, the markers), the live picture of a
+footprint refresh (:meth:`ForecastOutputs.live`: drag-aware IIP, footprint, GeoJSON, risk,
+markers), and the node's own live outputs at their own rates: the vacuum IIP
+(:meth:`ForecastOutputs.iip`), the alarm (:meth:`ForecastOutputs.alarm`) and the limit areas'
+markers (:meth:`ForecastOutputs.limits`). Each is one method with plain arguments, so that a
+console sink can mirror the same calls. A new output is one publisher here and its conversion
+(:mod:`tumble_ros.node.conversions`, :mod:`tumble_ros.node.markers`).
 
 :class:`RecordOutputs` takes every termination's record: the durable audit file
 (:mod:`tumble_ros.forecast.audit_log`, written and fsynced on its own thread), then
@@ -17,9 +21,10 @@ and lives as long as the node.
 
 from __future__ import annotations
 
+import json
 import os
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,17 +33,19 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.lifecycle import LifecycleNode
 from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import String
-from visualization_msgs.msg import MarkerArray
+from visualization_msgs.msg import Marker, MarkerArray
 
 from tumble_ros.forecast.audit_log import AuditLog, AuditLogError, AuditWriter
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.termination import TerminationForecast, record_json
 from tumble_ros.node import conversions
 from tumble_ros.node.footprint_process import LiveUpdate
+from tumble_ros.node.live_decisions import StateIip
 from tumble_ros.node.markers import (
     MarkerBoard,
     footprint_msg,
     geojson_msg,
+    iip_drag_msg,
     iip_msg,
     live_markers,
     update_header,
@@ -92,8 +99,11 @@ class ForecastOutputs:
         self._impact_fix = publisher(NavSatFix, "debris/impact_fix")
         self._markers = publisher(MarkerArray, "debris/markers")
         self._iip = publisher(PointStamped, "debris/iip")
+        self._iip_drag = publisher(PointStamped, "debris/iip_drag")
         self._footprint = publisher(PolygonStamped, "debris/footprint")
         self._footprint_geojson = publisher(String, "debris/footprint_geojson")
+        self._alarm = publisher(String, "debris/alarm")
+        self._risk = publisher(String, "debris/risk")
         self._publishers = [
             self._nominal_impact,
             self._impact_points,
@@ -101,8 +111,11 @@ class ForecastOutputs:
             self._impact_fix,
             self._markers,
             self._iip,
+            self._iip_drag,
             self._footprint,
             self._footprint_geojson,
+            self._alarm,
+            self._risk,
         ]
         self._board = MarkerBoard(self._markers.publish)
 
@@ -140,19 +153,41 @@ class ForecastOutputs:
         self._board.show_termination(markers.markers)
 
     def live(self, update: LiveUpdate, frame: str, pause: Callable[[], object]) -> None:
-        """One footprint refresh: IIP, footprint, GeoJSON, then the markers.
+        """One footprint refresh: drag-aware IIP, footprint, GeoJSON, risk, then the markers.
 
         ``pause()`` is called before the markers, the longest conversion, so that a
         termination received meanwhile goes first.
         """
         header = update_header(update, frame)
-        iip = iip_msg(update, header)
-        if iip is not None:
-            self._iip.publish(iip)
+        iip_drag = iip_drag_msg(update, header)
+        if iip_drag is not None:
+            self._iip_drag.publish(iip_drag)
         self._footprint.publish(footprint_msg(update, header))
         self._footprint_geojson.publish(geojson_msg(update))
+        if update.decisions.risk is not None:
+            self.risk(update.decisions.risk)
         pause()
         self._board.show_live(live_markers(update, header))
+
+    def iip(self, iip: StateIip, frame: str) -> None:
+        """``debris/iip``: the vacuum IIP of a state; nothing without an impact (the latched
+        message stays the last impact point)."""
+        msg = iip_msg(iip, frame)
+        if msg is not None:
+            self._iip.publish(msg)
+
+    def alarm(self, message: Mapping[str, Any]) -> None:
+        """``debris/alarm``: the alarm's JSON (`AlarmResult.message`)."""
+        self._alarm.publish(String(data=json.dumps(message, allow_nan=False)))
+
+    def risk(self, message: Mapping[str, Any]) -> None:
+        """``debris/risk``: the conditional casualty expectation's JSON (`RiskResult.as_dict`
+        with ``stamp_s``)."""
+        self._risk.publish(String(data=json.dumps(message, allow_nan=False)))
+
+    def limits(self, markers: Sequence[Marker]) -> None:
+        """The limit areas' markers, coloured by the alarm's states (``debris/markers``)."""
+        self._board.show_limits(markers)
 
     def destroy(self) -> None:
         """Release the publishers (``cleanup``)."""

@@ -10,6 +10,9 @@ This module is the wiring; each job has its own module (docs/node.md draws the w
 - :mod:`~tumble_ros.node.termination_worker`: the termination worker thread and the records;
 - :mod:`~tumble_ros.node.live_worker`, :mod:`~tumble_ros.node.footprint_process`,
   :mod:`~tumble_ros.node.footprint_ticks`: the footprint in its own process, and its ticks;
+  :mod:`~tumble_ros.node.live_decisions`: what each refresh decides beside the footprint there
+  (the limits, the risk);
+- :mod:`~tumble_ros.node.live_iip`: the vacuum IIP at ``iip.rate_hz`` and the alarm;
 - :mod:`~tumble_ros.node.outputs`: the ``debris/*`` lifecycle publishers, ``debris/forecast`` and
   the audit file;
 - :mod:`~tumble_ros.node.diagnostics`: the health and ``/diagnostics``;
@@ -25,7 +28,8 @@ The life cycle (``predictor/get_state``, ``predictor/change_state``, ...):
   termination worker, and runs each stage's first pass (the warm-up); a failure says why
   (log, diagnostics ERROR) and leaves the node unconfigured;
 - ``activate`` enables the ``debris/*`` publishers and starts the footprint ticks
-  (``footprint.rate_hz`` of the node's ROS clock); ``deactivate`` undoes that;
+  (``footprint.rate_hz`` of the node's ROS clock), the vacuum IIP's (``iip.rate_hz``) and the
+  alarm's; ``deactivate`` undoes that;
 - ``cleanup`` and ``shutdown`` stop the workers and release the publishers; terminations still
   queued get their records;
 - with ``autostart`` (default) the node configures and activates itself once it spins.
@@ -36,7 +40,8 @@ A termination received while the node is not active is not forecast: it is recor
 Callback groups (a ``MultiThreadedExecutor``, :mod:`tumble_ros.node.executor`): the state
 subscriptions share one mutually exclusive group, the termination subscriptions another,
 ``~/terminate`` one of its own (it waits for its forecast, blocking one executor thread and
-nothing else), the diagnostics timer and the footprint ticks one each; the lifecycle and
+nothing else), the diagnostics timer, the footprint ticks, and the IIP's ticks with the alarm's
+timer one each; the lifecycle and
 parameter services and the autostart use the node's default group, so that transitions never
 overlap.
 """
@@ -68,6 +73,7 @@ from tumble_ros.node.footprint_process import LiveUpdate
 from tumble_ros.node.footprint_ticks import FootprintTicks
 from tumble_ros.node.footprint_worker import FootprintConfig
 from tumble_ros.node.guard import FaultGuard, FaultInjector
+from tumble_ros.node.live_iip import LiveIip
 from tumble_ros.node.live_worker import (
     START_TIMEOUT_S,
     LiveWorker,
@@ -148,7 +154,10 @@ class PredictorNode(LifecycleNode):
         self._records = RecordOutputs(self, self._audit_failed)
         self._open_audit()
         self._pending = PendingTerminations(first_seq=self._records.last_seq + 1)
-        self._recorder = Recorder(self._records, self._health, logger)
+        self._live_iip = LiveIip(self, self._state, self._guard, self._report_changes)
+        self._recorder = Recorder(
+            self._records, self._health, logger, live=self._live_iip.record_fields
+        )
         self._intake = TerminationIntake(
             self.get_clock,
             self._pending,
@@ -172,6 +181,7 @@ class PredictorNode(LifecycleNode):
                 terminations=lambda: self._pending.terminations,
                 live=self._live_values,
                 audit=self._records.status,
+                decisions=self._decision_values,
             ),
             diagnostics_pub.publish,
             lambda: self.get_clock().now().to_msg(),
@@ -189,6 +199,8 @@ class PredictorNode(LifecycleNode):
             guard,
             self._injector,
             MutuallyExclusiveCallbackGroup(),
+            times=self._live_iip.times_to_violation,
+            on_refresh=self._live_iip.note_refresh,
         )
         self.create_subscription(
             PoseStamped,
@@ -279,6 +291,11 @@ class PredictorNode(LifecycleNode):
             return None
         return status_values(configured.live.status())
 
+    def _decision_values(self) -> tuple[dict[str, object], list[str], list[str]] | None:
+        if self._configured is None:
+            return None
+        return self._live_iip.status()
+
     def _audit_failed(self, seq: int | None, reason: str) -> None:
         self._health.audit_failed(seq, reason)
         self.get_logger().error(
@@ -330,6 +347,8 @@ class PredictorNode(LifecycleNode):
         self._state.set_max_age(config.max_age_s)
         footprint = FootprintConfig.of(config)
         outputs = ForecastOutputs(self)
+        self._live_iip.configure(config, outputs)
+        self._ticks.set_settings(number(config.values, "footprint.lead_s"), config.max_age_s)
         holder: list[Configured] = []
         live = LiveWorker(
             publish=lambda update: self._guard.run(
@@ -410,6 +429,7 @@ class PredictorNode(LifecycleNode):
         self._ticks.start(
             self._configured.live, number(self._configured.config.values, "footprint.rate_hz")
         )
+        self._live_iip.start()
         config = self._configured.config
         self.get_logger().info(
             f"ready: active, {config.model.settings.kind} model, ensemble "
@@ -425,6 +445,7 @@ class PredictorNode(LifecycleNode):
     def _on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._lifecycle = "inactive"
         self._ticks.stop()
+        self._live_iip.stop()
         result = super().on_deactivate(state)
         self.get_logger().info("inactive: terminations are recorded, not forecast")
         self._report_changes()
@@ -463,6 +484,7 @@ class PredictorNode(LifecycleNode):
         with self._intake.lock:
             configured, self._configured = self._configured, None
         self._ticks.stop()
+        self._live_iip.release()
         left = self._pending.close() if final else None
         if configured is None:
             return
@@ -490,6 +512,8 @@ class PredictorNode(LifecycleNode):
             configured.config.values["footprint.rate_hz"] != config.values["footprint.rate_hz"]
         )
         configured.config = config
+        self._live_iip.configure(config, configured.outputs)
+        self._ticks.set_settings(number(config.values, "footprint.lead_s"), config.max_age_s)
         try:
             configured.live.set_config(FootprintConfig.of(config))
         except (ValueError, KeyError) as exc:

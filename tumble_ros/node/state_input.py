@@ -27,6 +27,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from tumble_ros.forecast.planar_state import (
     QUATERNION_NORM_TOLERANCE,
     StateError,
+    VehicleState,
     quaternion_norm_error,
 )
 from tumble_ros.forecast.state_history import StateAtInstant, StateHistory
@@ -84,6 +85,11 @@ class StateInput:
         """
         with self._lock:
             return self._history.lookup(stamp_s)
+
+    def latest(self) -> VehicleState | None:
+        """The newest paired state (world frame), or None (`StateHistory.latest`)."""
+        with self._lock:
+            return self._history.latest()
 
     def snapshot(self) -> tuple[float | None, float | None, int, int, int]:
         """Newest stamp (s), rate (Hz), states held, poses and twists received."""

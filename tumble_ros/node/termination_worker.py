@@ -7,8 +7,10 @@ at its instant (a stamped termination just beyond the newest state first waits u
 `STAMPED_GRACE_S` for the samples at its instant), forecasts the nominal fall and publishes
 ``debris/nominal_impact`` at once, then integrates the dispersed ensemble around the same state
 (``ensemble.*``, on this thread) and publishes the impact points, the fix, the path and the
-markers, then the record. Nothing on this path waits for the footprint, which is computed in its
-own process (:mod:`tumble_ros.node.live_worker`).
+markers, then the record: with what a footprint of its own impact points can claim
+(:func:`ensemble_claim`, computed once the outputs are out) and the node's alarm and latest risk
+as they stand. Nothing on this path waits for the footprint, which is computed in its own process
+(:mod:`tumble_ros.node.live_worker`).
 
 :class:`Recorder` makes, publishes, files and answers the records, for the worker and for the
 terminations the node records without a forecast (received while not active, pushed out of a
@@ -30,6 +32,10 @@ from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
+
+from tumble_ros.forecast.footprint import containment_polygon
+from tumble_ros.forecast.live_footprint import FootprintSettings
 from tumble_ros.forecast.planar_state import StateError
 from tumble_ros.forecast.state_history import StateAtInstant, StateUnavailableError
 from tumble_ros.forecast.termination import (
@@ -95,6 +101,41 @@ def describe(result: TerminationForecast, seq: int) -> str:
     return text
 
 
+def ensemble_claim(
+    result: TerminationForecast, settings: FootprintSettings
+) -> dict[str, Any] | None:
+    """What a footprint of a termination's own dispersed impact points can claim, for its record.
+
+    The claim of (``footprint.containment``, ``footprint.confidence``) from the ``ensemble.size``
+    members (`~tumble_ros.forecast.footprint.containment_polygon` of members 1..N-1; those that
+    failed or did not land count as not contained, as NaN rows after the landed ones): its
+    ``confidence_achieved``, ``area_m2`` and ``warnings``. None without an ensemble.
+    """
+    dispersed = result.ensemble_size - 1
+    if dispersed < 1 or result.impact_points_m.shape[0] < 1:
+        return None
+    landed = result.impact_points_m[1:, :2]
+    points = np.full((dispersed, 2), np.nan)
+    points[: landed.shape[0]] = landed
+    footprint = containment_polygon(
+        points,
+        containment=settings.containment,
+        confidence=settings.confidence,
+        margin_m=settings.margin_m,
+        hull=settings.hull,  # type: ignore[arg-type]
+        concave_ratio=settings.concave_ratio,
+    )
+    return {
+        "containment": footprint.containment,
+        "confidence": footprint.confidence_requested,
+        "confidence_achieved": footprint.confidence_achieved,
+        "area_m2": round(footprint.area_m2, 3),
+        "members": footprint.members_total,
+        "members_not_landed": footprint.members_not_landed,
+        "warnings": list(footprint.warnings),
+    }
+
+
 def record_context(values: Mapping[str, ParameterValue], parameters_hash: str) -> RecordContext:
     """What every record says of the configuration, from the parameter values."""
     kind = str(values["model.kind"])
@@ -121,12 +162,22 @@ class Recorder:
         The counters.
     logger : object
         The node's logger.
+    live : callable, optional
+        The node's alarm and latest risk as they stand (``alarm``, ``limits``, ``risk``:
+        `LiveIip.record_fields`), for every record.
     """
 
-    def __init__(self, records: RecordOutputs, health: Health, logger: Any) -> None:
+    def __init__(
+        self,
+        records: RecordOutputs,
+        health: Health,
+        logger: Any,
+        live: Callable[[], Mapping[str, Any]] = dict,
+    ) -> None:
         self._records = records
         self._health = health
         self._logger = logger
+        self._live = live
         self._lock = threading.Lock()
         # The seqs recorded lately: a termination the shutdown records as cut short is not
         # recorded again by a worker that finishes it after all.
@@ -155,11 +206,16 @@ class Recorder:
         summary: str | None = None,
         latency_s: float | None = None,
         warnings: Sequence[str] = (),
+        footprint: Mapping[str, Any] | None = None,
     ) -> Outcome:
         """Record a termination (forecast or not) and answer its call (once per seq: a second
-        record of the same termination is not made, and the first outcome is returned)."""
+        record of the same termination is not made, and the first outcome is returned).
+
+        ``footprint`` is the claim of its own impact points (`ensemble_claim`); the alarm and
+        the risk are the node's as they stand."""
         if not self._claim(request.seq):
             return Outcome({}, f"seq {request.seq}: recorded already", False)
+        live = self._live()
         record = termination_record(
             seq=request.seq,
             status=status,
@@ -172,6 +228,10 @@ class Recorder:
             result=result,
             latency_s=latency_s,
             warnings=warnings,
+            footprint=footprint,
+            limits=live.get("limits"),
+            risk=live.get("risk"),
+            alarm=live.get("alarm"),
         )
         self._records.record(record)
         solve = None if result is None else result.forecast.solve_time_s
@@ -199,6 +259,7 @@ class Recorder:
         """Record a termination answered by the forecast of a newer one."""
         if not self._claim(request.seq):
             return
+        live = self._live()
         record = termination_record(
             seq=request.seq,
             status="coalesced",
@@ -208,6 +269,9 @@ class Recorder:
             termination_stamp_ns=request.stamp_ns,
             context=context,
             coalesced_into=answered_by,
+            limits=live.get("limits"),
+            risk=live.get("risk"),
+            alarm=live.get("alarm"),
         )
         self._records.record(record)
         self._health.termination_done(request.seq, "coalesced", None)
@@ -391,11 +455,20 @@ class TerminationWorker:
         forecaster: TerminationForecaster,
         received_s: float | None,
         spec: EnsembleSpec | None,
-    ) -> tuple[TerminationForecast, RecordStatus, str | None, list[str], str, float | None]:
-        """The pipeline: nominal, its impact published, the ensemble, the rest published.
+    ) -> tuple[
+        TerminationForecast,
+        RecordStatus,
+        str | None,
+        list[str],
+        str,
+        float | None,
+        dict[str, Any] | None,
+    ]:
+        """The pipeline: nominal, its impact published, the ensemble, the rest published, then
+        what a footprint of its impact points can claim.
 
-        Returns the result, status, reason, warnings, summary and the latency from
-        ``received_s`` (monotonic) to the nominal impact's publication.
+        Returns the result, status, reason, warnings, summary, the latency from ``received_s``
+        (monotonic) to the nominal impact's publication and the claim (`ensemble_claim`).
 
         Raises
         ------
@@ -419,11 +492,14 @@ class TerminationWorker:
         summary = describe(result, seq)
         if warnings:
             summary += "; WARNING: " + "; ".join(warnings)
+        claim = None
         if status == "ok":
             # A forecast without an impact (or a failed one) leaves the last good one latched:
             # its record says what happened.
             self._outputs.forecast(result, stamps, frame, summary, config.origin)
-        return result, status, reason, warnings, summary, latency
+            # after the outputs: for the record only
+            claim = ensemble_claim(result, FootprintSettings.from_parameters(config.values))
+        return result, status, reason, warnings, summary, latency, claim
 
     def _process(self, request: TerminationRequest) -> Outcome:
         config = self._config()
@@ -443,7 +519,7 @@ class TerminationWorker:
         except StateUnavailableError as exc:
             return self._recorder.finish(request, exc.status, exc.reason, context)
         try:
-            result, status, reason, warnings, summary, latency = self._forecast(
+            result, status, reason, warnings, summary, latency, claim = self._forecast(
                 lookup,
                 request.stamp_ns,
                 request.seq,
@@ -457,7 +533,7 @@ class TerminationWorker:
                 request, "error", f"forecast failed: {exc}", context, lookup
             )
         return self._recorder.finish(
-            request, status, reason, context, lookup, result, summary, latency, warnings
+            request, status, reason, context, lookup, result, summary, latency, warnings, claim
         )
 
     # -- the first pass ------------------------------------------------------------------
@@ -478,7 +554,7 @@ class TerminationWorker:
         else:
             spec = replace(spec, size=min(spec.size, WARM_UP_MEMBERS))
         lookup = warm_up_state()
-        result, status, reason, warnings, summary, _ = self._forecast(
+        result, status, reason, warnings, summary, _, claim = self._forecast(
             lookup, 0, 0, config, TerminationForecaster(), None, spec
         )
         record = termination_record(
@@ -492,6 +568,7 @@ class TerminationWorker:
             lookup=lookup,
             result=result,
             warnings=warnings,
+            footprint=claim,
         )
         record_json(record)
         self._outputs.forget_pictures()
