@@ -368,13 +368,15 @@ def run_until_configure_fails(executable: Path, config: Path, log_path: Path) ->
 
 @dataclass(frozen=True)
 class Climb:
-    """A straight climb at constant velocity, nose 5 deg above the flight path."""
+    """A straight climb at constant velocity (or at a constant acceleration), nose 5 deg above
+    the initial flight path."""
 
     heading_deg: float = 45.0
     gamma_deg: float = 20.0
     speed_m_s: float = 800.0
     start_m: tuple[float, float, float] = (0.0, 0.0, 12000.0)
     t0_s: float = field(default_factory=time.time)
+    acceleration_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def horizontal(self) -> np.ndarray:
@@ -393,8 +395,10 @@ class Climb:
         q = quaternion_from_heading_pitch(
             math.radians(self.heading_deg), math.radians(self.gamma_deg + 5.0)
         )
-        position = np.array(self.start_m) + self.velocity * t
-        return VehicleState(seconds(now_ns), position, self.velocity, np.asarray(q), np.zeros(3))
+        a = np.array(self.acceleration_m_s2)
+        position = np.array(self.start_m) + self.velocity * t + 0.5 * a * t * t
+        velocity = self.velocity + a * t
+        return VehicleState(seconds(now_ns), position, velocity, np.asarray(q), np.zeros(3))
 
     def messages(self, now_ns: int) -> tuple[PoseStamped, TwistStamped]:
         state = self.state(now_ns)
@@ -409,7 +413,7 @@ class Climb:
         twist = TwistStamped()
         twist.header = Header(stamp=pose.header.stamp, frame_id=WORLD)
         v = twist.twist.linear
-        v.x, v.y, v.z = map(float, self.velocity)
+        v.x, v.y, v.z = map(float, state.velocity_m_s)
         return pose, twist
 
 

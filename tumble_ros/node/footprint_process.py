@@ -149,7 +149,7 @@ class LiveUpdate:
             ensemble_size=update.refresh.current.impacts.size,
             config_version=config_version,
             decisions=update.decisions,
-            reset=update.refresh.reset,
+            reset=update.reset,
         )
 
 
@@ -241,6 +241,8 @@ class _Engine:
             times=dict(request.times_to_violation),
         )
         nominal = update.refresh.current.members.nominal
+        if update.reset:
+            self._previous_axis = None  # a new run (the clock went back): not its axis
         if nominal.plane_source in ("velocity", "body_axis"):
             self._previous_axis = np.array(nominal.plane_axis)
         return LiveUpdate.of(update, self.version)

@@ -213,6 +213,9 @@ class FootprintUpdate:
         The FeatureCollection (RFC 7946), compact JSON.
     decisions : RefreshDecisions
         The vacuum IIP, the limits and the risk of the refresh.
+    reset : bool
+        Whether the tick's clock had gone back by more than the window: the union was emptied
+        (and the plane axis of the states before forgotten) before this state joined it.
     """
 
     seq: int
@@ -225,6 +228,7 @@ class FootprintUpdate:
     ground_altitude_m: float
     geojson: str
     decisions: RefreshDecisions
+    reset: bool = False
 
     @property
     def stamp_s(self) -> float:
@@ -298,6 +302,10 @@ def compute_update(
     timed_pause = TimedPause(pause)
     started = time.perf_counter()
     ensemble, settings = config.ensemble, config.settings
+    tracker.window_s = max(settings.window_s, MIN_WINDOW_S)
+    reset = tracker.advance(started_stamp_s)
+    if reset:
+        previous_axis = None  # the axis of the states before the clock went back
     refresh = tracker.refresh(
         config.model,
         lookup.state,
@@ -331,7 +339,7 @@ def compute_update(
             "refresh_time_s": refresh_time,
             "state_method": lookup.method,
             "lead_s": settings.lead_s if lead is not None else 0.0,
-            "window_reset": refresh.reset,
+            "window_reset": reset,
             "footprint_parts": _parts(refresh.rolling),
         },
     )
@@ -355,6 +363,7 @@ def compute_update(
         ground_altitude_m=config.ground_altitude_m,
         geojson=to_json(document),
         decisions=decisions,
+        reset=reset,
     )
 
 
