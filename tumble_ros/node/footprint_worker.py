@@ -31,7 +31,6 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
 from tumble_ros.forecast.catalogue import vehicle_reference_area_m2
-from tumble_ros.forecast.ensemble import integrate_ensemble
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import to_json
 from tumble_ros.forecast.live_footprint import (
@@ -46,7 +45,9 @@ from tumble_ros.forecast.live_footprint import (
 )
 from tumble_ros.forecast.planar_state import FloatArray, VehicleState
 from tumble_ros.forecast.state_history import StateAtInstant
-from tumble_ros.forecast.termination import EnsembleSpec, parameters_hash
+from tumble_ros.forecast.termination_ensemble import EnsembleSpec
+from tumble_ros.forecast.termination_record import parameters_hash
+from tumble_ros.forecast.world_fall import integrate_ensemble
 from tumble_ros.node.live_decisions import (
     DecisionSettings,
     RefreshDecisions,
@@ -324,8 +325,17 @@ def compute_update(
         config.decisions, settings, config.model, config.origin, refresh, lookup.state
     )
     timed_pause()
+    model_settings = config.model.settings
     document = refresh_geojson(
-        refresh, config.origin, config.model.settings.kind, settings, config.ground_altitude_m
+        refresh,
+        config.origin,
+        model_settings.kind,
+        settings,
+        config.ground_altitude_m,
+        earth=model_settings.earth,
+        ground_height_m=(
+            model_settings.ground_altitude_m if model_settings.earth == "round" else None
+        ),
     )
     timed_pause()
     computed_stamp = now_s()

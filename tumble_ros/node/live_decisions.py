@@ -36,7 +36,7 @@ from tumble_ros.forecast.limits import LimitSet, LimitStatus, evaluate_limits, l
 from tumble_ros.forecast.live_footprint import FootprintRefresh, FootprintSettings
 from tumble_ros.forecast.planar_state import FloatArray, VehicleState
 from tumble_ros.forecast.risk import PopulationSet, casualty_expectation
-from tumble_ros.forecast.termination import finite_or_none
+from tumble_ros.forecast.termination_record import finite_or_none
 from tumble_ros.physics.fall import FallModel
 from tumble_ros.physics.iip import VacuumImpact, vacuum_iip
 

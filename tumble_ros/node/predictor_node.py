@@ -66,7 +66,8 @@ from std_msgs.msg import Empty, Header
 from std_srvs.srv import Trigger
 
 from tumble_ros.forecast.audit_log import AuditLogError
-from tumble_ros.forecast.termination import PendingTerminations, RecordContext, RecordStatus
+from tumble_ros.forecast.termination_queue import PendingTerminations
+from tumble_ros.forecast.termination_record import RecordContext, RecordStatus
 from tumble_ros.node import conversions
 from tumble_ros.node.diagnostics import Diagnostics, Health, Sources
 from tumble_ros.node.footprint_process import LiveUpdate
