@@ -21,6 +21,7 @@ ROS here.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
@@ -349,6 +350,7 @@ def compute_update(
             "refresh_time_s": refresh_time,
             "state_method": lookup.method,
             "lead_s": settings.lead_s if lead is not None else 0.0,
+            "state_digest": state_digest(lookup.state, lead),
             "window_reset": reset,
             "footprint_parts": _parts(refresh.rolling),
         },
@@ -375,6 +377,29 @@ def compute_update(
         decisions=decisions,
         reset=reset,
     )
+
+
+def state_digest(state: VehicleState, lead: VehicleState | None = None) -> str:
+    """Fingerprint of a refresh's input: sha256 of the float64 stamp, position, velocity,
+    attitude and rate of its state (and of its look-ahead), first 16 hex digits.
+
+    Two refreshes with the same digest, settings and seed draw the same ensembles: a replay can
+    tell a footprint that differs because a state sample was lost on its way from one that
+    differs for another reason.
+    """
+    digest = hashlib.sha256()
+    for item in (state, lead):
+        if item is None:
+            continue
+        digest.update(np.float64(item.stamp_s).tobytes())
+        for values in (
+            item.position_m,
+            item.velocity_m_s,
+            item.orientation_xyzw,
+            item.angular_velocity_rad_s,
+        ):
+            digest.update(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return digest.hexdigest()[:16]
 
 
 def _parts(footprint: Footprint | None) -> int:
