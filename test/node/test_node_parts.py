@@ -1,6 +1,7 @@
 """Parts of the node without a running predictor: the reception instant of a termination, where
 ``audit.path: auto`` puts the file, the faults that stay local, and the parameter values that
-``configure`` refuses (held from start-up until set)."""
+``configure`` refuses (held from start-up until set); the look-ahead of a footprint tick and the
+digest of a refresh's input."""
 
 from __future__ import annotations
 
@@ -8,9 +9,14 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
+from tumble_ros.forecast.planar_state import VehicleState
+from tumble_ros.forecast.state_history import StateUnavailableError
 from tumble_ros.forecast.termination_queue import PendingTerminations
+from tumble_ros.node.footprint_ticks import FootprintTicks
+from tumble_ros.node.footprint_worker import state_digest
 from tumble_ros.node.guard import FaultGuard, FaultInjector, InjectedFaultError
 from tumble_ros.node.outputs import audit_file, ros_log_directory
 from tumble_ros.node.termination_intake import TerminationIntake
@@ -188,3 +194,90 @@ def test_the_configuration_loads_every_file_as_the_core_does_and_reuses_what_did
         PredictorConfig.build(
             {**values, "wind.profile_csv": "", "limits.geojson": str(tmp_path / "none.geojson")}
         )
+
+
+# --------------------------------------------------------------------------------------------
+# The footprint tick's look-ahead and the refresh's state digest
+# --------------------------------------------------------------------------------------------
+
+
+class AcceleratingHistory:
+    """The node's state input for a vehicle at constant acceleration: ``lookup`` gives its
+    exact state at any instant from ``first_s`` on, none before (as a history that starts)."""
+
+    def __init__(self, acceleration: tuple[float, float, float], first_s: float) -> None:
+        self.acceleration = np.array(acceleration)
+        self.first_s = first_s
+        self.velocity = np.array([300.0, 100.0, 500.0])
+        self.position = np.array([1000.0, -2000.0, 30000.0])
+
+    def state(self, t_s: float) -> VehicleState:
+        a = self.acceleration
+        return VehicleState(
+            t_s,
+            self.position + self.velocity * t_s + 0.5 * a * t_s * t_s,
+            self.velocity + a * t_s,
+            np.array([0.0, 0.0, 0.0, 1.0]),
+            np.array([0.0, 0.01, 0.0]),
+        )
+
+    def lookup(self, t_s: float) -> Any:
+        if t_s < self.first_s - 1e-9:
+            raise StateUnavailableError("no_state", f"no state at {t_s} s")
+        return type("Lookup", (), {"state": self.state(t_s), "stamp_s": t_s})()
+
+
+def ticks_of(history: AcceleratingHistory, lead_s: float) -> FootprintTicks:
+    ticks = FootprintTicks(
+        node=None,
+        state=history,  # type: ignore[arg-type]
+        pending=PendingTerminations(),
+        guard=FaultGuard(
+            type("Logger", (), {"error": lambda self, text: None})(), lambda place, text: None
+        ),
+        injector=FaultInjector(),
+        callback_group=None,
+    )
+    ticks.set_settings(lead_s=lead_s, max_age_s=1.0)
+    return ticks
+
+
+@pytest.mark.parametrize("first_s", [0.0, 9.5])
+def test_the_look_ahead_of_a_tick_follows_the_measured_acceleration(first_s: float) -> None:
+    # Under thrust at 3 g: footprint.lead_s ahead the state is p + v dt + a dt^2/2, v + a dt,
+    # exact to rounding for a constant acceleration (the least-squares slope of a straight
+    # velocity line), whether the history holds the whole second before the tick or half of it.
+    history = AcceleratingHistory((5.0, 0.0, 29.4), first_s)
+    tick_s, lead_s = 10.0, 2.0
+    ahead = ticks_of(history, lead_s)._lead(history.lookup(tick_s))
+    expected = history.state(tick_s + lead_s)
+    assert ahead is not None
+    np.testing.assert_allclose(ahead.position_m, expected.position_m, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ahead.velocity_m_s, expected.velocity_m_s, rtol=0, atol=1e-9)
+    # stamped lead_s ahead; the attitude and the rate are held
+    assert ahead.stamp_s == pytest.approx(tick_s + lead_s, abs=1e-12)
+    np.testing.assert_array_equal(ahead.orientation_xyzw, expected.orientation_xyzw)
+    np.testing.assert_array_equal(ahead.angular_velocity_rad_s, [0.0, 0.01, 0.0])
+
+
+def test_no_look_ahead_without_lead_or_without_a_second_state() -> None:
+    history = AcceleratingHistory((0.0, 0.0, 10.0), first_s=10.0)
+    assert ticks_of(history, 2.0)._lead(history.lookup(10.0)) is None  # one state only
+    assert ticks_of(history, 0.0)._lead(history.lookup(10.5)) is None  # footprint.lead_s 0
+
+
+def test_the_state_digest_tells_inputs_apart() -> None:
+    history = AcceleratingHistory((0.0, 0.0, 10.0), first_s=0.0)
+    state, lead = history.state(5.0), history.state(7.0)
+    again = history.state(5.0)
+    assert state_digest(state, lead) == state_digest(again, history.state(7.0))
+    assert state_digest(state) != state_digest(state, lead)
+    moved = VehicleState(
+        5.0,
+        state.position_m + [0.0, 0.0, 1e-9],
+        state.velocity_m_s,
+        state.orientation_xyzw,
+        state.angular_velocity_rad_s,
+    )
+    assert state_digest(moved, lead) != state_digest(state, lead)
+    assert len(state_digest(state)) == 16
