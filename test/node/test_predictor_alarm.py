@@ -259,7 +259,7 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
 
     # On the way in, the time to violation decreases and follows the IIP's own crossing.
     warnings = [m for m in alarms[: states.index("violation")] if m["state"] == "warning"]
-    assert len(warnings) >= 3, states
+    assert warnings, states
     times = []
     for alarm in warnings:
         (entry,) = alarm["limits"]
@@ -269,7 +269,15 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
         truth = crossing - (alarm["stamp_s"] - vehicle.t0_s)
         assert abs(ttv - truth) < TTV_TOL_S, (ttv, truth)
         times.append(ttv)
-    assert all(b < a for a, b in zip(times, times[1:], strict=False)), times
+    # The heartbeat may repeat an alarm of the same IIP sample: the same stamp, the same time.
+    by_stamp: dict[float, set[float]] = {}
+    for alarm, ttv in zip(warnings, times, strict=True):
+        by_stamp.setdefault(alarm["stamp_s"], set()).add(ttv)
+    assert all(len(values) == 1 for values in by_stamp.values()), by_stamp
+    ordered = [next(iter(by_stamp[stamp])) for stamp in sorted(by_stamp)]
+    assert len(ordered) >= 3 and all(b < a for a, b in zip(ordered, ordered[1:], strict=False)), (
+        ordered
+    )
     violation = alarms[states.index("violation")]
     (entry,) = violation["limits"]
     assert entry["violated"] and entry["margin_m"] <= 0.0 and entry["time_to_violation_s"] == 0.0
