@@ -64,6 +64,7 @@ RECORD_KEYS = {
     "footprint",
     "limits",
     "risk",
+    "alarm",
     "latency_s",
     "warnings",
 }
@@ -108,6 +109,7 @@ def test_a_refused_termination_has_a_complete_record() -> None:
     assert record["initial_conditions"] is None and record["nominal_impact"] is None
     assert record["earth"] == "flat" and record["wind_profile_hash"] is None
     assert record["iip"] is None and record["limits"] is None and record["risk"] is None
+    assert record["alarm"] is None
     assert json.loads(record_json(record)) == record
 
 

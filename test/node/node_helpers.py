@@ -368,13 +368,15 @@ def run_until_configure_fails(executable: Path, config: Path, log_path: Path) ->
 
 @dataclass(frozen=True)
 class Climb:
-    """A straight climb at constant velocity, nose 5 deg above the flight path."""
+    """A straight climb at constant velocity (or at a constant acceleration), nose 5 deg above
+    the initial flight path."""
 
     heading_deg: float = 45.0
     gamma_deg: float = 20.0
     speed_m_s: float = 800.0
     start_m: tuple[float, float, float] = (0.0, 0.0, 12000.0)
     t0_s: float = field(default_factory=time.time)
+    acceleration_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def horizontal(self) -> np.ndarray:
@@ -387,12 +389,20 @@ class Climb:
         e = np.array([*self.horizontal, 0.0])
         return self.speed_m_s * (math.cos(g) * e + math.sin(g) * np.array([0.0, 0.0, 1.0]))
 
-    def messages(self, now_ns: int) -> tuple[PoseStamped, TwistStamped]:
+    def state(self, now_ns: int) -> VehicleState:
+        """The state the messages of ``now_ns`` carry (the node's seconds of that stamp)."""
         t = now_ns / NS - self.t0_s
-        position = np.array(self.start_m) + self.velocity * t
         q = quaternion_from_heading_pitch(
             math.radians(self.heading_deg), math.radians(self.gamma_deg + 5.0)
         )
+        a = np.array(self.acceleration_m_s2)
+        position = np.array(self.start_m) + self.velocity * t + 0.5 * a * t * t
+        velocity = self.velocity + a * t
+        return VehicleState(seconds(now_ns), position, velocity, np.asarray(q), np.zeros(3))
+
+    def messages(self, now_ns: int) -> tuple[PoseStamped, TwistStamped]:
+        state = self.state(now_ns)
+        position, q = state.position_m, state.orientation_xyzw
         sec, nanosec = divmod(now_ns, NS)
         pose = PoseStamped()
         pose.header.frame_id = WORLD
@@ -403,7 +413,7 @@ class Climb:
         twist = TwistStamped()
         twist.header = Header(stamp=pose.header.stamp, frame_id=WORLD)
         v = twist.twist.linear
-        v.x, v.y, v.z = map(float, self.velocity)
+        v.x, v.y, v.z = map(float, state.velocity_m_s)
         return pose, twist
 
 

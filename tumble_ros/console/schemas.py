@@ -199,6 +199,10 @@ FORECAST_SCHEMA: dict[str, Any] = {
                 "type": ["object", "null"],
                 "description": "the conditional casualty expectation at the termination",
             },
+            "alarm": {
+                "type": ["object", "null"],
+                "description": "the impact limits' alarm at the termination (state, stamp_s)",
+            },
             "latency_s": _NUMBER_OR_NULL,
             "warnings": {"type": "array", "items": {"type": "string"}},
         },

@@ -126,6 +126,7 @@ def termination_record(
     footprint: Mapping[str, Any] | None = None,
     limits: Sequence[Mapping[str, Any]] | None = None,
     risk: Mapping[str, Any] | None = None,
+    alarm: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The ``debris/forecast`` audit record of one termination, as a JSON-ready dict.
 
@@ -177,6 +178,8 @@ def termination_record(
         ``time_to_violation_s`` when the alarm gives them).
     risk : mapping, optional
         The conditional casualty expectation (`RiskResult.as_dict`).
+    alarm : mapping, optional
+        The node's alarm at the termination (``state``, ``stamp_s``).
 
     The ``iip`` field is the vacuum IIP of the state (``lat_deg``, ``lon_deg``,
     ``flight_time_s``; null without an impact); ``earth`` and ``wind_profile_hash`` say which
@@ -217,6 +220,7 @@ def termination_record(
         "footprint": None if footprint is None else dict(footprint),
         "limits": None if limits is None else [dict(entry) for entry in limits],
         "risk": None if risk is None else dict(risk),
+        "alarm": None if alarm is None else dict(alarm),
         "latency_s": finite_or_none(latency_s),
         "warnings": [str(w) for w in warnings],
     }

@@ -177,13 +177,11 @@ class ConsoleSink:
         )
 
     def live(self, update: LiveUpdate) -> None:
-        """A footprint refresh: the map's GeoJSON, the IIP and the footprint's outline."""
+        """A footprint refresh: the map's GeoJSON (with the vacuum IIP and the limits) and the
+        footprint's outline."""
         self.server.publish_footprint(
             update.geojson, vacuum_iip=self._vacuum_iip, limits=self._limits, alarm=self._alarm
         )
-        if update.iip_enu_m is not None:
-            latitude, longitude, height = world_to_geodetic(update.iip_enu_m, self._origin)
-            self.server.publish_iip(latitude, longitude, height, update.stamp_s)
         self.server.publish_scene(
             update.stamp_s,
             footprint_outline_en=update.outline_enu_m,

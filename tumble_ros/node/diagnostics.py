@@ -7,10 +7,12 @@ and the audit trail, into one ``DiagnosticStatus`` (``predictor: debris forecast
 
 The level: ERROR for a failed last forecast, a fault in the last `FAULT_ERROR_S` (an exception
 that a callback, timer, service or worker raised: :mod:`tumble_ros.node.guard`), a record that
-could not be written to the audit file in that time, or a failed configure; WARN for anything
-else worth a look (no or stale state, rejected or corrected input, validity warnings, a skipped
-or failing footprint refresh, a restarted footprint worker, a console that cannot listen, the
-node not active); OK otherwise.
+could not be written to the audit file in that time, a failed configure, or a limit area
+violated (the alarm's ``violation``); WARN for anything else worth a look (no or stale state,
+rejected or corrected input, validity warnings, a skipped or failing footprint refresh, a
+restarted footprint worker, a console that cannot listen, the node not active, the alarm's
+``warning``, a vacuum IIP without an impact, a casualty expectation above ``risk.limit``, a
+footprint that achieves less confidence than ``footprint.confidence``); OK otherwise.
 """
 
 from __future__ import annotations
@@ -160,6 +162,9 @@ class Sources:
     console : callable
         The Foxglove console's part of the values and its problem (a WARN), or None when there
         is none.
+    decisions : callable
+        The vacuum IIP's, the alarm's, the risk's and the footprint claim's part: values,
+        problems (WARN) and errors (ERROR); None when unconfigured.
     """
 
     now_s: Callable[[], float]
@@ -170,6 +175,7 @@ class Sources:
     live: Callable[[], tuple[dict[str, object], str | None] | None]
     audit: Callable[[], dict[str, object]]
     console: Callable[[], tuple[dict[str, object], str | None] | None] = lambda: None
+    decisions: Callable[[], tuple[dict[str, object], list[str], list[str]] | None] = lambda: None
 
 
 class Diagnostics:
@@ -267,6 +273,12 @@ class Diagnostics:
         if console is not None:
             console_values, console_problem = console
             values.update(console_values)
+        decided = sources.decisions()
+        decision_problems: list[str] = []
+        decision_errors: list[str] = []
+        if decided is not None:
+            decision_values, decision_problems, decision_errors = decided
+            values.update(decision_values)
 
         errors: list[str] = []
         problems: list[str] = []
@@ -280,6 +292,7 @@ class Diagnostics:
             errors.append(f"audit file: {last_audit_error}")
         if last_status == "error":
             errors.append(f"last forecast failed: {last_error}")
+        errors.extend(decision_errors)
         if last_status == "no_impact":
             problems.append(f"last forecast: {last_reason}")
         problems.extend(f"last forecast: {warning}" for warning in last_warnings)
@@ -296,6 +309,7 @@ class Diagnostics:
             problems.append(live_problem)
         if console_problem:
             problems.append(console_problem)
+        problems.extend(decision_problems)
         level = "ERROR" if errors else "WARN" if problems else "OK"
         message = "; ".join([*errors, *problems]) or "ready: vehicle state fresh"
         return level, message, values

@@ -1,16 +1,19 @@
 """One refresh of the live safety picture: what the footprint worker process computes.
 
 A refresh samples and integrates the debris ensemble (``footprint.ensemble_size`` members) around
-the vehicle state at a tick, takes the containment polygon of the impacts and folds it into the
-rolling union of the last ``footprint.window_s`` (:mod:`tumble_ros.forecast.live_footprint`), and
-writes the result's GeoJSON (:func:`compute_update`, giving a :class:`FootprintUpdate`).
+the vehicle state at a tick, and around that state ``footprint.lead_s`` ahead, takes the
+containment polygons of their impacts and folds them into the rolling union of the last
+``footprint.window_s`` of the node's clock (:mod:`tumble_ros.forecast.live_footprint`), makes its
+decisions (the vacuum IIP, the limits, the casualty expectation:
+:mod:`tumble_ros.node.live_decisions`) and writes the result's GeoJSON (:func:`compute_update`,
+giving a :class:`FootprintUpdate`).
 :class:`FootprintConfig` is what a refresh is made with, built from the node's configuration and
 sent to the worker process as it is (plain picklable data).
 
 Parameters take effect at the next refresh. A change of ``footprint.window_s`` only re-trims the
 union; a change of anything else a held footprint depends on (model, vehicle, ground, origin,
-``ensemble.*``, the footprint's ensemble size, containment, margin, hull) starts the union
-afresh (:attr:`FootprintConfig.union_key`), so that it never mixes footprints of two definitions.
+``ensemble.*``, the footprint's ensemble size, containment, confidence, margin, hull, look-ahead)
+starts the union afresh (:attr:`FootprintConfig.union_key`), so that it never mixes footprints of two definitions.
 
 The process, its client in the node and the ticks are :mod:`tumble_ros.node.live_worker`'s. No
 ROS here.
@@ -18,6 +21,7 @@ ROS here.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
@@ -27,6 +31,7 @@ import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
+from tumble_ros.forecast.catalogue import vehicle_reference_area_m2
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geojson import to_json
 from tumble_ros.forecast.live_footprint import (
@@ -39,11 +44,19 @@ from tumble_ros.forecast.live_footprint import (
     TimedPause,
     refresh_geojson,
 )
-from tumble_ros.forecast.planar_state import FloatArray
+from tumble_ros.forecast.planar_state import FloatArray, VehicleState
 from tumble_ros.forecast.state_history import StateAtInstant
 from tumble_ros.forecast.termination_ensemble import EnsembleSpec
-from tumble_ros.forecast.termination_record import finite_or_none, parameters_hash
+from tumble_ros.forecast.termination_record import parameters_hash
 from tumble_ros.forecast.world_fall import integrate_ensemble
+from tumble_ros.node.live_decisions import (
+    DecisionSettings,
+    RefreshDecisions,
+    Times,
+    decide,
+    live_geojson,
+)
+from tumble_ros.node.resources import Resources
 from tumble_ros.physics.fall import FallModel
 
 #: The shortest rolling window, s: ``footprint.window_s = 0`` means the current state's own
@@ -63,6 +76,13 @@ _KEEPING_THE_UNION = frozenset(
         "audit.max_bytes",
         "audit.keep",
         "debug.inject_fault",
+        # what the refreshes decide beside the footprint, not the footprint itself
+        "iip.rate_hz",
+        "limits.geojson",
+        "limits.horizon_s",
+        "limits.warning_s",
+        "risk.population_geojson",
+        "risk.limit",
     }
 )
 
@@ -78,6 +98,9 @@ class ParameterSet(Protocol):
 
     @property
     def origin(self) -> GeodeticOrigin: ...
+
+    @property
+    def resources(self) -> Resources: ...
 
 
 @dataclass(frozen=True)
@@ -99,6 +122,9 @@ class FootprintConfig:
         The world frame's origin, for the GeoJSON.
     union_key : str
         Fingerprint of the parameters a held footprint depends on.
+    decisions : DecisionSettings
+        What the refreshes decide beside the footprint with (limits, population, risk limit):
+        :mod:`tumble_ros.node.live_decisions`.
     """
 
     rate_hz: float
@@ -107,6 +133,7 @@ class FootprintConfig:
     model: FallModel
     origin: GeodeticOrigin
     union_key: str
+    decisions: DecisionSettings
 
     @classmethod
     def of(cls, parameters: ParameterSet) -> FootprintConfig:
@@ -126,6 +153,12 @@ class FootprintConfig:
             origin=parameters.origin,
             union_key=parameters_hash(
                 {k: v for k, v in values.items() if k not in _KEEPING_THE_UNION}
+            ),
+            decisions=DecisionSettings.from_parameters(
+                values,
+                parameters.resources.limits,
+                parameters.resources.population,
+                vehicle_reference_area_m2(values),
             ),
         )
 
@@ -180,6 +213,11 @@ class FootprintUpdate:
         World z of the ground, m.
     geojson : str
         The FeatureCollection (RFC 7946), compact JSON.
+    decisions : RefreshDecisions
+        The vacuum IIP, the limits and the risk of the refresh.
+    reset : bool
+        Whether the tick's clock had gone back by more than the window: the union was emptied
+        (and the plane axis of the states before forgotten) before this state joined it.
     """
 
     seq: int
@@ -191,6 +229,8 @@ class FootprintUpdate:
     outline_enu_m: FloatArray
     ground_altitude_m: float
     geojson: str
+    decisions: RefreshDecisions
+    reset: bool = False
 
     @property
     def stamp_s(self) -> float:
@@ -198,12 +238,13 @@ class FootprintUpdate:
         return self.lookup.stamp_s
 
     @property
-    def iip_enu_m(self) -> FloatArray | None:
-        """The nominal body's impact point (member 0), world frame, m; None without one."""
+    def iip_drag_enu_m(self) -> FloatArray | None:
+        """The drag-aware IIP: the nominal body's impact point (member 0), world frame, m;
+        None without one."""
         return self.refresh.current.iip_enu_m
 
     @property
-    def iip_fall_time_s(self) -> float | None:
+    def iip_drag_fall_time_s(self) -> float | None:
         """The nominal body's fall time, s; None without an impact."""
         return self.refresh.current.iip_fall_time_s
 
@@ -217,10 +258,14 @@ def compute_update(
     now_s: Callable[[], float],
     previous_axis: FloatArray | None = None,
     *,
+    lead: VehicleState | None = None,
+    times: Times | None = None,
     integrate: Integrate = integrate_ensemble,
     pause: Pause = lambda: None,
 ) -> FootprintUpdate:
-    """One refresh: the ensemble around ``lookup.state``, folded into ``tracker``; its GeoJSON.
+    """One refresh: the ensemble around ``lookup.state`` (and around ``lead``), folded into
+    ``tracker`` on the tick's clock; its decisions (`~tumble_ros.node.live_decisions.decide`)
+    and its GeoJSON.
 
     Parameters
     ----------
@@ -233,11 +278,18 @@ def compute_update(
     seq : int
         The refresh's number.
     started_stamp_s : float
-        When the refresh started, s (ROS clock).
+        When the refresh started, s (ROS clock): the tick. The rolling window follows it
+        (`FootprintTracker.advance`), and a jump back by more than the window empties it.
     now_s : callable
         The ROS clock, s, for the end of the computation.
     previous_axis : numpy.ndarray, shape (3,), optional
         The last usable plane axis, for a vertical rise.
+    lead : VehicleState, optional
+        The state ``footprint.lead_s`` ahead (`~tumble_ros.forecast.live_footprint.lead_state`):
+        its footprint joins the union under ``lookup``'s stamp.
+    times : mapping, optional
+        Each limit area's time to violation as the node's alarm last had it, s, for the
+        areas' colours in the GeoJSON.
     integrate : callable, optional
         Runs the ensemble's batch kernel (`FootprintTracker.refresh`); default on this thread.
     pause : callable, optional
@@ -252,6 +304,10 @@ def compute_update(
     timed_pause = TimedPause(pause)
     started = time.perf_counter()
     ensemble, settings = config.ensemble, config.settings
+    tracker.window_s = max(settings.window_s, MIN_WINDOW_S)
+    reset = tracker.advance(started_stamp_s)
+    if reset:
+        previous_axis = None  # the axis of the states before the clock went back
     refresh = tracker.refresh(
         config.model,
         lookup.state,
@@ -260,10 +316,15 @@ def compute_update(
         ensemble.seed,  # the base seed: each state's ensemble has its own (refresh_seed)
         replace(settings, window_s=max(settings.window_s, MIN_WINDOW_S)),
         previous_axis,
+        now_s=started_stamp_s,
+        lead=lead,
         integrate=integrate,
         pause=timed_pause,
     )
-    iip_fall_time = refresh.current.iip_fall_time_s
+    timed_pause()
+    decisions = decide(
+        config.decisions, settings, config.model, config.origin, refresh, lookup.state
+    )
     timed_pause()
     model_settings = config.model.settings
     document = refresh_geojson(
@@ -288,12 +349,20 @@ def compute_update(
             "refresh_computed_s": computed_stamp,
             "refresh_time_s": refresh_time,
             "state_method": lookup.method,
-            "iip_fall_time_s": finite_or_none(iip_fall_time),
-            "iip_impact_stamp_s": None
-            if iip_fall_time is None
-            else finite_or_none(lookup.stamp_s + iip_fall_time),
+            "lead_s": settings.lead_s if lead is not None else 0.0,
+            "state_digest": state_digest(lookup.state, lead),
+            "window_reset": reset,
             "footprint_parts": _parts(refresh.rolling),
         },
+    )
+    live_geojson(
+        document,
+        decisions,
+        config.decisions,
+        config.model.settings.ground_altitude_m,
+        refresh.current.iip_fall_time_s,
+        lookup.stamp_s,
+        {} if times is None else times,
     )
     return FootprintUpdate(
         seq=seq,
@@ -305,7 +374,32 @@ def compute_update(
         outline_enu_m=footprint_outline(refresh.rolling),
         ground_altitude_m=config.ground_altitude_m,
         geojson=to_json(document),
+        decisions=decisions,
+        reset=reset,
     )
+
+
+def state_digest(state: VehicleState, lead: VehicleState | None = None) -> str:
+    """Fingerprint of a refresh's input: sha256 of the float64 stamp, position, velocity,
+    attitude and rate of its state (and of its look-ahead), first 16 hex digits.
+
+    Two refreshes with the same digest, settings and seed draw the same ensembles: a replay can
+    tell a footprint that differs because a state sample was lost on its way from one that
+    differs for another reason.
+    """
+    digest = hashlib.sha256()
+    for item in (state, lead):
+        if item is None:
+            continue
+        digest.update(np.float64(item.stamp_s).tobytes())
+        for values in (
+            item.position_m,
+            item.velocity_m_s,
+            item.orientation_xyzw,
+            item.angular_velocity_rad_s,
+        ):
+            digest.update(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return digest.hexdigest()[:16]
 
 
 def _parts(footprint: Footprint | None) -> int:

@@ -10,6 +10,9 @@ This module is the wiring; each job has its own module (docs/node.md draws the w
 - :mod:`~tumble_ros.node.termination_worker`: the termination worker thread and the records;
 - :mod:`~tumble_ros.node.live_worker`, :mod:`~tumble_ros.node.footprint_process`,
   :mod:`~tumble_ros.node.footprint_ticks`: the footprint in its own process, and its ticks;
+  :mod:`~tumble_ros.node.live_decisions`: what each refresh decides beside the footprint there
+  (the limits, the risk);
+- :mod:`~tumble_ros.node.live_iip`: the vacuum IIP at ``iip.rate_hz`` and the alarm;
 - :mod:`~tumble_ros.node.outputs`: the ``debris/*`` lifecycle publishers, ``debris/forecast`` and
   the audit file;
 - :mod:`~tumble_ros.node.console_sink`: the Foxglove console (``console.port``), fed what the
@@ -29,7 +32,8 @@ The life cycle (``predictor/get_state``, ``predictor/change_state``, ...):
   and the termination worker, and runs each stage's first pass (the warm-up); a failure says
   why (log, diagnostics ERROR) and leaves the node unconfigured;
 - ``activate`` enables the ``debris/*`` publishers and starts the footprint ticks
-  (``footprint.rate_hz`` of the node's ROS clock); ``deactivate`` undoes that;
+  (``footprint.rate_hz`` of the node's ROS clock), the vacuum IIP's (``iip.rate_hz``) and the
+  alarm's; ``deactivate`` undoes that;
 - ``cleanup`` and ``shutdown`` stop the workers, the console and release the publishers;
   terminations still queued get their records;
 - with ``autostart`` (default) the node configures and activates itself once it spins.
@@ -40,8 +44,8 @@ A termination received while the node is not active is not forecast: it is recor
 Callback groups (a ``MultiThreadedExecutor``, :mod:`tumble_ros.node.executor`): the state
 subscriptions share one mutually exclusive group, the termination subscriptions another,
 ``~/terminate`` one of its own (it waits for its forecast, blocking one executor thread and
-nothing else), the diagnostics timer, the footprint ticks and the console's vehicle timer one
-each; the lifecycle and
+nothing else), the diagnostics timer, the footprint ticks, the IIP's ticks with the alarm's
+timer and the console's vehicle timer one each; the lifecycle and
 parameter services and the autostart use the node's default group, so that transitions never
 overlap.
 """
@@ -75,6 +79,7 @@ from tumble_ros.node.footprint_process import LiveUpdate
 from tumble_ros.node.footprint_ticks import FootprintTicks
 from tumble_ros.node.footprint_worker import FootprintConfig
 from tumble_ros.node.guard import FaultGuard, FaultInjector
+from tumble_ros.node.live_iip import LiveIip
 from tumble_ros.node.live_worker import (
     START_TIMEOUT_S,
     LiveWorker,
@@ -162,7 +167,10 @@ class PredictorNode(LifecycleNode):
         self._records = RecordOutputs(self, self._audit_failed)
         self._open_audit()
         self._pending = PendingTerminations(first_seq=self._records.last_seq + 1)
-        self._recorder = Recorder(self._records, self._health, logger)
+        self._live_iip = LiveIip(self, self._state, self._guard, self._report_changes)
+        self._recorder = Recorder(
+            self._records, self._health, logger, live=self._live_iip.record_fields
+        )
         self._intake = TerminationIntake(
             self.get_clock,
             self._pending,
@@ -187,6 +195,7 @@ class PredictorNode(LifecycleNode):
                 live=self._live_values,
                 audit=self._records.status,
                 console=self._console_values,
+                decisions=self._decision_values,
             ),
             diagnostics_pub.publish,
             lambda: self.get_clock().now().to_msg(),
@@ -205,6 +214,8 @@ class PredictorNode(LifecycleNode):
             guard,
             self._injector,
             MutuallyExclusiveCallbackGroup(),
+            times=self._live_iip.times_to_violation,
+            on_refresh=self._live_iip.note_refresh,
         )
         self._state_subscriptions = StateSubscriptions(
             self, self._state, guard, state_group, STATE_QOS, on_pose=self._on_pose
@@ -294,6 +305,11 @@ class PredictorNode(LifecycleNode):
             return None
         return configured.console.status(), None
 
+    def _decision_values(self) -> tuple[dict[str, object], list[str], list[str]] | None:
+        if self._configured is None:
+            return None
+        return self._live_iip.status()
+
     def _audit_failed(self, seq: int | None, reason: str) -> None:
         self._health.audit_failed(seq, reason)
         self.get_logger().error(
@@ -356,6 +372,8 @@ class PredictorNode(LifecycleNode):
             if console is not None:
                 console.close()
             raise
+        self._live_iip.configure(config, outputs)
+        self._ticks.set_settings(number(config.values, "footprint.lead_s"), config.max_age_s)
         holder: list[Configured] = []
         live = LiveWorker(
             publish=lambda update: self._guard.run(
@@ -458,6 +476,7 @@ class PredictorNode(LifecycleNode):
         self._ticks.start(
             self._configured.live, number(self._configured.config.values, "footprint.rate_hz")
         )
+        self._live_iip.start()
         config = self._configured.config
         self.get_logger().info(
             f"ready: active, {config.model.settings.kind} model, ensemble "
@@ -473,6 +492,7 @@ class PredictorNode(LifecycleNode):
     def _on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._lifecycle = "inactive"
         self._ticks.stop()
+        self._live_iip.stop()
         result = super().on_deactivate(state)
         self.get_logger().info("inactive: terminations are recorded, not forecast")
         self._report_changes()
@@ -511,6 +531,7 @@ class PredictorNode(LifecycleNode):
         with self._intake.lock:
             configured, self._configured = self._configured, None
         self._ticks.stop()
+        self._live_iip.release()
         left = self._pending.close() if final else None
         self._console_problem = None
         if configured is None:
@@ -552,6 +573,8 @@ class PredictorNode(LifecycleNode):
                     f"{name} {config.values[name]} takes effect at the next configure"
                 )
         configured.config = config
+        self._live_iip.configure(config, configured.outputs)
+        self._ticks.set_settings(number(config.values, "footprint.lead_s"), config.max_age_s)
         try:
             configured.live.set_config(FootprintConfig.of(config))
         except (ValueError, KeyError) as exc:
