@@ -301,6 +301,75 @@ def process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def process_runnable(pid: int) -> bool:
+    """Whether a thread of process ``pid`` is running or waiting for a processor (state ``R``
+    in ``/proc/<pid>/task/*/stat``); False when unknown."""
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return False
+    for task in tasks:
+        try:
+            state = (task / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state == "R":
+            return True
+    return False
+
+
+class HangWatch:
+    """Tells a hung worker from a slow or a starved one.
+
+    A refresh is hung when the worker has made no progress for `stalled_s`: in that time it
+    used no processor time and was never seen runnable (blocked, not waiting for a processor);
+    or when it used more than `runaway_cpu_s` of processor time on the one refresh (a loop
+    that does not end). A worker that waits its turn for a processor taken by other work
+    (runnable, as a ``SCHED_IDLE`` worker on a saturated machine is) is not hung, however long
+    it waits: killing it would only throw its work away. The caller polls `hung` while a
+    refresh is in the making.
+
+    Parameters
+    ----------
+    pid : int
+        The worker process.
+    stalled_s : float
+        How long without progress is a hang, s.
+    runaway_cpu_s : float
+        Processor time one refresh may use before it is taken for a runaway, s.
+    """
+
+    def __init__(self, pid: int, stalled_s: float, runaway_cpu_s: float) -> None:
+        self.pid = pid
+        self.stalled_s = stalled_s
+        self.runaway_cpu_s = runaway_cpu_s
+        self._started_cpu: float | None = None
+        self._last_cpu = 0.0
+        self._progress_at = 0.0
+
+    def start(self) -> None:
+        """A refresh was handed to the worker."""
+        cpu = process_cpu_s(self.pid)
+        self._started_cpu = self._last_cpu = cpu
+        self._progress_at = time.monotonic()
+
+    def stop(self) -> None:
+        """The refresh was answered (or given up)."""
+        self._started_cpu = None
+
+    def hung(self) -> bool:
+        """Whether the refresh in progress is hung (False when none is)."""
+        if self._started_cpu is None:
+            return False
+        now, cpu = time.monotonic(), process_cpu_s(self.pid)
+        if cpu - self._started_cpu > self.runaway_cpu_s:
+            return True
+        if cpu > self._last_cpu or process_runnable(self.pid):
+            self._last_cpu, self._progress_at = cpu, now
+            return False
+        return now - self._progress_at > self.stalled_s
+
+
 class StarvationGuard:
     """Keeps a worker that runs in the background from starving while it computes.
 

@@ -7,7 +7,9 @@ its warm-up. At each tick of the node's timer (``footprint.rate_hz`` of the node
 itself when it changed). A tick that comes while the worker still computes the previous one is
 skipped and counted (``footprint_skipped_busy``): never queued, never shifted. A thread of the
 client (``footprint-client``) waits for the answers and hands each refresh to the node to publish.
-When the process dies (or hangs beyond `WATCHDOG_S` on one refresh), that thread starts a new
+When the process dies (or hangs: `WATCHDOG_S` without progress on one refresh, or a runaway
+beyond `RUNAWAY_CPU_S` of processor time, :class:`~tumble_ros.node.footprint_process.HangWatch`;
+a worker merely starved of a processor is not hung), that thread starts a new
 one, sends it the configuration and counts the restart (``footprint_worker_restarts``, a log
 line); the tick in progress is skipped, and says why. A refresh that fails in the worker is a
 fault of its own (``footprint_process``), counted and logged with the worker's traceback. The
@@ -31,6 +33,7 @@ from tumble_ros.forecast.planar_state import VehicleState
 from tumble_ros.forecast.state_history import StateAtInstant
 from tumble_ros.node.footprint_process import (
     WORKER_NICENESS,
+    HangWatch,
     LiveUpdate,
     RefreshRequest,
     StarvationGuard,
@@ -41,8 +44,11 @@ from tumble_ros.node.footprint_worker import FootprintConfig
 #: How long the worker may take to start and warm up, s (a fresh interpreter, numba's cached
 #: kernels, the warm-up refresh).
 START_TIMEOUT_S = 120.0
-#: A refresh that takes longer than this is taken for a hung worker: it is restarted, s.
+#: A refresh in which the worker neither used a processor nor waited for one for this long is
+#: taken for a hung worker: it is restarted, s.
 WATCHDOG_S = 60.0
+#: A refresh that used more processor time than this is taken for a runaway: it is restarted, s.
+RUNAWAY_CPU_S = 120.0
 #: Wait before starting a worker again after a start failed, s (doubles up to 30 s).
 RESTART_BACKOFF_S = 1.0
 #: How long a restart of the worker keeps the diagnostics at WARN, s.
@@ -126,6 +132,7 @@ class LiveWorker:
         self._busy_seq: int | None = None
         self._restarting = False
         self._starvation: StarvationGuard | None = None
+        self._hang: HangWatch | None = None
         # Behind the lock (read by diagnostics):
         self._starved = 0
         self._pid: int | None = None
@@ -204,6 +211,7 @@ class LiveWorker:
             self._pid, self._sent_version = int(pid), version
             self._busy_since = self._busy_seq = None
             self._starvation = StarvationGuard(int(pid))
+            self._hang = HangWatch(int(pid), WATCHDOG_S, RUNAWAY_CPU_S)
         return warm  # type: ignore[no-any-return]
 
     def stop(self, timeout_s: float = 1.0) -> None:
@@ -302,6 +310,8 @@ class LiveWorker:
                 self._last_skip_reason = "the footprint worker's pipe is broken: restarting"
                 return False
             self._busy_since, self._busy_seq = time.monotonic(), seq
+            if self._hang is not None:
+                self._hang.start()
             self._last_started_stamp_s = tick_stamp_s
         return True
 
@@ -311,7 +321,7 @@ class LiveWorker:
         while not self._stopping.is_set():
             with self._lock:
                 connection, process = self._connection, self._process
-                busy_since = self._busy_since
+                busy_since, hang = self._busy_since, self._hang
             if connection is None or process is None:
                 if self._stopping.wait(_POLL_S):
                     return
@@ -321,7 +331,7 @@ class LiveWorker:
                     self._guard_starvation(
                         None if busy_since is None else time.monotonic() - busy_since
                     )
-                    hung = busy_since is not None and time.monotonic() - busy_since > WATCHDOG_S
+                    hung = busy_since is not None and hang is not None and hang.hung()
                     if process.is_alive() and not hung:
                         continue
                     raise EOFError("hung" if hung else "exited")
@@ -356,6 +366,8 @@ class LiveWorker:
         kind = message[0]
         with self._lock:
             self._busy_since = self._busy_seq = None
+            if self._hang is not None:
+                self._hang.stop()
         self._guard_starvation(None)
         if kind == "update":
             update: LiveUpdate = message[1]
