@@ -265,6 +265,7 @@ def test_replays_at_rate_1_and_2_with_the_clock_give_the_same_footprints(
         for key in ("confidence_achieved", "lead_s", "ensemble_size"):
             assert document["properties"][key] == other["properties"][key], key
         assert document["properties"]["lead_s"] == LEAD_S
+        assert document["properties"]["ensemble_size"] == ENSEMBLE_SIZE
         if all(digests[0][t] == digests[1][t] for t in window(stamp)):
             # the same input: the same polygon, to the last digit
             assert _geometry(document) == _geometry(other), stamp

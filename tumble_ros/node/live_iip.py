@@ -19,8 +19,8 @@ footprint refresh decided: in the node's process, off the termination path.
 Why here and not in the footprint worker process: the alarm must follow the IIP at the IIP's rate,
 and the worker is busy with one refresh for most of each period (and runs in the background,
 where a busy machine may starve it). Its cost here is small: the track against the areas without
-the footprint (whose polygon operations, the costly part, run in the worker at each refresh),
-about 1 ms for the shipped four areas on the development machine (docs/node.md), at 10 Hz.
+the footprint (whose polygon operations, the costly part, run in the worker at each refresh);
+docs/node.md gives the figure.
 
 The footprint client hands each refresh to :meth:`LiveIip.note_refresh` (the held statuses, the
 risk, the footprint's claim); :meth:`LiveIip.record_fields` gives every termination's record the
