@@ -249,6 +249,10 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
         level, message, values = probe.wait_diagnostic(
             lambda level, message, values: values.get("risk_ec") not in (None, "")
         )
+        # the alarm's state in the diagnostics: ERROR while an area is violated
+        alarm_level, alarm_message, _ = probe.wait_diagnostic(
+            lambda level, message, values: values.get("alarm_state") == "violation"
+        )
 
     alarms = [m for m in topics.since("debris/alarm", alarms_start) if m["stamp_s"] is not None]
     alarms = [m for m in alarms if m["stamp_s"] >= vehicle.t0_s]
@@ -295,6 +299,8 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
     assert risk["exceeds"]  # 1000 per km^2 over a 29 m^2 casualty area: about 0.03 > 0.01
     assert level in ("WARN", "ERROR") and "risk: conditional expected casualties" in message
     assert float(values["risk_ec"]) == pytest.approx(DENSITY * casualty_area, rel=EC_REL_TOL)
+
+    assert alarm_level == "ERROR" and "alarm violation: town" in alarm_message
 
     # The termination's record: the alarm, the areas and the risk as they stood.
     assert record["alarm"]["state"] == "violation"
