@@ -225,9 +225,9 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
         ],
     )
     probe, topics = request.getfixturevalue("topics")
-    # The climb starts now; its files are given at run time (the node reloads them).
-    vehicle = Climb()
-    limits, population = write_files(vehicle, tmp_path)
+    # The files are given at run time (the node reloads them). They depend on the climb's track
+    # relative to its start only, so the climb itself starts once the node has them.
+    limits, population = write_files(Climb(t0_s=0.0), tmp_path)
     results = probe.set_parameters(
         [
             Parameter("limits.geojson", value=str(limits)),
@@ -235,10 +235,11 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
         ]
     )
     assert all(r.successful for r in results), [r.reason for r in results]
-    crossing = _crossing_s(vehicle, _keep_out(vehicle))
     alarms_start = len(topics.since("debris/alarm", 0))
     risks_start = len(topics.since("debris/risk", 0))
-    assert time.time() - vehicle.t0_s < CROSSING_S - WARNING_S - 1.0, "the node took too long"
+    vehicle = Climb()
+    (area,) = json.loads(limits.read_text())["features"]
+    crossing = _crossing_s(vehicle, area["geometry"]["coordinates"][0])
     with streaming(probe, vehicle):
         topics.wait_for("debris/alarm", lambda m: m["state"] == "violation", alarms_start)
         # A termination while the IIP is inside the area: its record carries the alarm.
