@@ -2,8 +2,9 @@
 
 Fitted on the landed training points (`fit_density_score`): a robust centre and scatter
 (`tumble_ros.forecast.robust_scatter.robust_location_scatter`) whiten the points, and a
-Gaussian kernel density estimate is binned on a grid in the whitened coordinates
-(``scipy.ndimage.gaussian_filter``): Scott's kernel (``n**(-1/6)`` in whitened units) as a
+Gaussian kernel density estimate is binned on a grid in the whitened coordinates (the
+separable sampled Gaussian of ``scipy.ndimage.gaussian_filter``, zero outside the grid,
+compiled to visit only the cells the points reach: `smoothed_counts`): Scott's kernel (``n**(-1/6)`` in whitened units) as a
 pilot, then each point's kernel widened by Abramson's square-root law, so that the tail, where
 the threshold lies, is smooth. The grid spans the 99 % of the training points nearest the
 centre, widened, so that a few gross outliers do not coarsen it.
@@ -21,8 +22,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from tumble_ros.forecast.planar_state import FloatArray
 from tumble_ros.forecast.robust_scatter import (
@@ -51,6 +52,76 @@ _KERNEL_STEPS = 4
 # this fraction of its size on each side (and by the kernel's reach).
 _CORE_FRACTION = 0.99
 _WINDOW_WIDENING = 1.0
+
+
+def gaussian_kernel(sigma_cells: float) -> FloatArray:
+    """The sampled, normalised 1-D Gaussian of ``scipy.ndimage.gaussian_filter`` (its radius
+    ``int(truncate * sigma + 0.5)`` cells, truncated at ``_KERNEL_TRUNCATE`` sigma)."""
+    radius = int(_KERNEL_TRUNCATE * sigma_cells + 0.5)
+    offsets = np.arange(-radius, radius + 1, dtype=np.float64)
+    weights = np.exp(-0.5 / (sigma_cells * sigma_cells) * offsets * offsets)
+    return np.asarray(weights / weights.sum(), np.float64)
+
+
+@njit(cache=True, nogil=True)
+def _smoothed_counts(rows, columns, kernel, counts, line, grid) -> None:  # type: ignore[no-untyped-def]
+    """Adds to ``grid`` the counts of the cells (rows, columns) correlated with the separable
+    ``kernel`` (odd length, symmetric; zero beyond the grid). ``counts`` and ``line`` are
+    zeroed scratch grids of the same shape, left zeroed. The counts' cells scatter the kernel
+    along their rows, then each touched cell of those rows scatters it down its column: the
+    work is the cells the kernel reaches, not the whole grid."""
+    shape0, shape1 = grid.shape
+    radius = (kernel.size - 1) // 2
+    first = np.full(shape0, shape1, np.intp)
+    last = np.full(shape0, -1, np.intp)
+    for k in range(rows.size):
+        i = rows[k]
+        j = columns[k]
+        counts[i, j] += 1.0
+        first[i] = min(first[i], j)
+        last[i] = max(last[i], j)
+    for i in range(shape0):
+        if last[i] < 0:
+            continue
+        for j in range(first[i], last[i] + 1):
+            count = counts[i, j]
+            if count == 0.0:
+                continue
+            counts[i, j] = 0.0
+            for jj in range(max(0, j - radius), min(shape1 - 1, j + radius) + 1):
+                line[i, jj] += count * kernel[jj - j + radius]
+        first[i] = max(0, first[i] - radius)
+        last[i] = min(shape1 - 1, last[i] + radius)
+    for i in range(shape0):
+        if last[i] < 0:
+            continue
+        low = max(0, i - radius)
+        high = min(shape0 - 1, i + radius)
+        for jj in range(first[i], last[i] + 1):
+            value = line[i, jj]
+            if value == 0.0:
+                continue
+            line[i, jj] = 0.0
+            for ii in range(low, high + 1):
+                grid[ii, jj] += value * kernel[ii - i + radius]
+
+
+def smoothed_counts(
+    rows: NDArray[np.intp], columns: NDArray[np.intp], sigma_cells: float, shape: tuple[int, int]
+) -> FloatArray:
+    """The counts of points in the cells (rows, columns) of a grid of ``shape``, smoothed by
+    a Gaussian of ``sigma_cells`` cells: ``scipy.ndimage.gaussian_filter(counts, sigma_cells,
+    mode="constant", truncate=4)`` (the same kernel; the sums in another order)."""
+    grid = np.zeros(shape)
+    _smoothed_counts(
+        np.ascontiguousarray(rows, dtype=np.intp),
+        np.ascontiguousarray(columns, dtype=np.intp),
+        gaussian_kernel(sigma_cells),
+        np.zeros(shape),
+        np.zeros(shape),
+        grid,
+    )
+    return grid
 
 
 @dataclass(frozen=True)
@@ -134,17 +205,11 @@ def fit_density_score(training: FloatArray) -> DensityScore:
     shape = np.ceil((high - low) / cell).astype(np.intp)
     index = np.floor((whitened - low) / cell).astype(np.intp)
     inside = np.all((index >= 0) & (index < shape), axis=1)
-    flat = index[inside, 0] * shape[1] + index[inside, 1]
-    size = int(shape[0] * shape[1])
+    rows, columns = index[inside, 0], index[inside, 1]
+    grid_shape = (int(shape[0]), int(shape[1]))
 
-    def smoothed(cells: NDArray[np.intp], kernel: float) -> FloatArray:
-        counts = np.bincount(cells, minlength=size).reshape(shape).astype(np.float64)
-        return np.asarray(
-            ndimage.gaussian_filter(
-                counts, kernel / cell, mode="constant", truncate=_KERNEL_TRUNCATE
-            ),
-            np.float64,
-        )
+    def smoothed(keep: NDArray[np.bool_] | slice, kernel: float) -> FloatArray:
+        return smoothed_counts(rows[keep], columns[keep], kernel / cell, grid_shape)
 
     # Abramson's square-root law on a fixed-kernel pilot: a point's kernel is widened by
     # (pilot density at it / the pilots' geometric mean) ** -1/2, rounded to a power of sqrt(2)
@@ -152,10 +217,10 @@ def fit_density_score(training: FloatArray) -> DensityScore:
     # fixed Scott kernel leaves each outlying point its own island above the threshold, so
     # that the region reaches out to the farthest training points and shrinks only slowly with
     # N; kernels grown there merge the tail into one smooth level set.
-    pilot = smoothed(flat, bandwidth).reshape(-1)[flat]
+    pilot = smoothed(slice(None), bandwidth)[rows, columns]
     logs = np.log(pilot)  # > 0: each point's own cell holds its kernel's peak
     steps = np.clip(np.rint(-(logs - logs.mean()) / math.log(2.0)), 0, _KERNEL_STEPS)
-    density = np.zeros(shape)
+    density = np.zeros(grid_shape)
     for step in np.unique(steps):
-        density += smoothed(flat[steps == step], bandwidth * 2.0 ** (0.5 * step))
+        density += smoothed(steps == step, bandwidth * 2.0 ** (0.5 * step))
     return DensityScore(centre, lower, low, cell, density)
