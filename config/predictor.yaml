@@ -65,6 +65,7 @@ predictor:
       lead_s: 2.0
       hull: convex
       concave_ratio: 0.3
+      rtol: 1.0e-5                  # the footprint ensemble's integration (docs/footprint.md)
     state:
       max_age_s: 1.0
       source: pose_twist            # pose_twist | odometry | gnss

@@ -363,6 +363,15 @@ PARAMETERS: dict[str, ParameterSpec] = {
             maximum=1.0,
         ),
         _spec(
+            "footprint.rtol",
+            float,
+            "relative tolerance of the footprint ensemble's integration (model.rtol is the "
+            "termination's); its impacts move by far less than the footprint's sampling error",
+            "",
+            minimum=1e-13,
+            maximum=1e-3,
+        ),
+        _spec(
             "state.max_age_s",
             float,
             "pose/twist older than this at a termination are stale",

@@ -24,6 +24,7 @@ The rolling union (`FootprintTracker`):
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -95,6 +96,9 @@ class FootprintSettings:
         Members of the live footprint's ensemble, the nominal included.
     lead_s : float
         How far ahead of the newest state the rolling union also reaches, s.
+    rtol : float or None
+        Relative tolerance of the ensemble's integration (`footprint_model`); None: the
+        model's own.
     """
 
     containment: float = 0.997
@@ -105,6 +109,7 @@ class FootprintSettings:
     window_s: float = 10.0
     ensemble_size: int = 2000
     lead_s: float = 2.0
+    rtol: float | None = None
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any]) -> FootprintSettings:
@@ -117,7 +122,28 @@ class FootprintSettings:
             window_s=float(params["footprint.window_s"]),
             ensemble_size=int(params["footprint.ensemble_size"]),
             lead_s=float(params["footprint.lead_s"]),
+            rtol=float(params["footprint.rtol"]),
         )
+
+
+@functools.lru_cache(maxsize=8)
+def _with_rtol(model: FallModel, rtol: float) -> FallModel:
+    return model.with_settings(rtol=rtol)
+
+
+def footprint_model(model: FallModel, settings: FootprintSettings) -> FallModel:
+    """The model the footprint's ensemble is integrated with: ``model`` at the footprint's
+    tolerance ``settings.rtol`` (``footprint.rtol``; None keeps the model's).
+
+    The footprint's claim is about the computed impacts, whose integration error (the
+    impacts move by metres or less) is far below the footprint's own sampling error (the
+    polygon's edge moves by tens of metres between ensembles), so its thousands of members need
+    not be integrated as tightly as a termination's one forecast (docs/footprint.md gives the
+    measured differences).
+    """
+    if settings.rtol is None or settings.rtol == model.settings.rtol:
+        return model
+    return _with_rtol(model, settings.rtol)
 
 
 def stamp_ns(stamp_s: float) -> int:
@@ -269,7 +295,8 @@ def ensemble_footprint(
         Members (member 0 the nominal) and the seed of their sampling. The footprint is drawn
         around members 1 .. size - 1, the dispersed ones.
     settings : FootprintSettings
-        How the polygon is drawn (containment, confidence, margin, hull).
+        How the polygon is drawn (containment, confidence, margin, hull), and the tolerance
+        the members are integrated at (`footprint_model`).
     previous_axis : numpy.ndarray, shape (3,), optional
         The last usable plane axis, for a vertical rise.
     covariance : StateCovariance, optional
@@ -289,6 +316,7 @@ def ensemble_footprint(
     EnsembleFootprint
     """
     started = time.perf_counter()
+    model = footprint_model(model, settings)
     members = sample_members(model, state, dispersions, size, seed, previous_axis, covariance)
     sampled = time.perf_counter()
     pause()
