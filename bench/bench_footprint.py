@@ -9,8 +9,11 @@ members per second, and the same ensemble integrated member by member with ``sol
 at its default tolerances (rtol 1e-3, the same 3-D right-hand side) as the baseline: the ratio
 of the rates, and that ratio per core (the batch kernel runs on numba's threads, the baseline
 on one). The sampling's, the integration's and the footprint method's own times, the
-confidence achieved, the area and the mean steps per member are printed beside. The same
-table for the intact vehicle (``ensemble.debris_catalogue: ""``, no breakup) follows.
+confidence achieved, the area and the mean steps per member are printed beside. Under each
+table, what integrating at ``footprint.rtol`` rather than ``model.rtol`` costs: on the largest
+ensemble, the impacts' distances between the two (median, 99th percentile, largest) and the
+area of the symmetric difference of their footprints. The same table for the intact vehicle
+(``ensemble.debris_catalogue: ""``, no breakup) follows.
 
     python bench/bench_footprint.py [--refreshes 20] [--baseline-members 300] [--set KEY=VALUE]
 """
@@ -26,9 +29,14 @@ import numpy as np
 
 from tumble_ros.forecast.dispersions import Dispersions
 from tumble_ros.forecast.ensemble import EnsembleMembers, sample_members
-from tumble_ros.forecast.live_footprint import FootprintSettings, FootprintTracker
+from tumble_ros.forecast.footprint import containment_polygon
+from tumble_ros.forecast.live_footprint import (
+    FootprintSettings,
+    FootprintTracker,
+    footprint_model,
+)
 from tumble_ros.forecast.planar_state import VehicleState, quaternion_from_heading_pitch
-from tumble_ros.forecast.world_fall import planar_initial_conditions
+from tumble_ros.forecast.world_fall import integrate_ensemble, planar_initial_conditions
 from tumble_ros.parameters import ParameterValue, default_parameters, parse_assignment
 from tumble_ros.physics import FallModel, layout
 from tumble_ros.physics.reference import reference_impact, reference_release
@@ -81,7 +89,8 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
     baseline_rate = _baseline_rate(model, members)
     cores = int(numba.get_num_threads())
     print(
-        f"{label}: {model.settings.earth} Earth, exact model; batch kernel on {cores} numba "
+        f"{label}: {model.settings.earth} Earth, exact model at footprint.rtol "
+        f"{footprint_model(model, settings).settings.rtol:g}; batch kernel on {cores} numba "
         "threads, scipy baseline on one"
     )
     print(
@@ -111,7 +120,7 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
             )
             area = refresh.current.footprint.area_m2
             confidence = refresh.current.footprint.confidence_achieved
-        steps = _mean_steps(model, dispersions, n, seed)
+        steps = _mean_steps(footprint_model(model, settings), dispersions, n, seed)
         times_ms = np.array(times) * 1e3
         median = float(np.median(times_ms))
         parts_ms = np.median(np.array(parts), axis=0) * 1e3
@@ -123,7 +132,37 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
             f"{confidence:>10.3f} {parts_ms[0]:>7.1f} {parts_ms[1]:>9.1f} {parts_ms[2]:>9.1f} "
             f"{parts_ms[3]:>6.1f} {steps:>7.1f}"
         )
+    _tolerance_cost(model, dispersions, settings, SIZES[-1], seed)
     print()
+
+
+def _tolerance_cost(
+    model: FallModel, dispersions: Dispersions, settings: FootprintSettings, n: int, seed: int
+) -> None:
+    """What footprint.rtol changes against model.rtol, on one ensemble of n members."""
+    loose = footprint_model(model, settings)
+    if loose is model:
+        return
+    members = sample_members(model, climbing_state(0.0), dispersions, n, seed)
+    tight = integrate_ensemble(model, members).impact_enu_m
+    rough = integrate_ensemble(loose, members).impact_enu_m
+    moved = np.linalg.norm(rough - tight, axis=1)
+    moved = moved[np.isfinite(moved)]
+
+    def polygon(points: np.ndarray):  # type: ignore[no-untyped-def]
+        return containment_polygon(
+            points[1:, :2], settings.containment, settings.confidence, margin_m=settings.margin_m
+        ).polygon
+
+    exact, approximate = polygon(tight), polygon(rough)
+    changed = exact.symmetric_difference(approximate).area / exact.area
+    print(
+        f"footprint.rtol {loose.settings.rtol:g} against model.rtol {model.settings.rtol:g} "
+        f"(N = {n}): impacts moved median {np.median(moved):.3f} m, p99 "
+        f"{np.percentile(moved, 99):.2f} m, largest {moved.max():.1f} m; footprint area "
+        f"{approximate.area / 1e6:.3f} against {exact.area / 1e6:.3f} km^2, symmetric "
+        f"difference {100 * changed:.2f} % of it"
+    )
 
 
 def _mean_steps(model: FallModel, dispersions: Dispersions, n: int, seed: int) -> float:

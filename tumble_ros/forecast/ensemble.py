@@ -162,7 +162,13 @@ def _keep_above_ground(model: FallModel, state: VehicleState, position: FloatArr
     frame = model.frame
     vehicle = frame.points(state.position_m[None, :])
     _, _, height = frame.geodetic(vehicle)
-    if float(height[0]) < settings.ground_altitude_m:
+    clearance = float(height[0]) - settings.ground_altitude_m
+    if clearance < 0.0:
+        return
+    # The ellipsoidal height is the distance to the ellipsoid, which changes by at most the
+    # distance moved: no member nearer the vehicle than its clearance can be below the ground,
+    # and the (exact, iterative) heights of thousands of members are then not needed.
+    if np.max(np.linalg.norm(position[1:] - state.position_m, axis=1), initial=0.0) < clearance:
         return
     up = frame.enu_vectors(frame.up(vehicle))[0]
     for _ in range(2):
