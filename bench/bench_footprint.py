@@ -1,19 +1,24 @@
 """Time per footprint refresh against member-by-member scipy, in one run.
 
 For N = 256, 1000, 2000 (the live default), 4000, 10000 members (exact model on the
-configured earth, the round Earth by default, default dispersions: the pieces of the default
-debris catalogue; the default vehicle climbing through 2 km): time per refresh of the rolling
-footprint (sampling, integration, the (containment, confidence) footprint and the union
-together; median and p95 over repeated refreshes of a moving state, each with its own seed),
-members per second, and the same ensemble integrated member by member with ``solve_ivp`` RK45
-at its default tolerances (rtol 1e-3, the same 3-D right-hand side) as the baseline: the ratio
-of the rates, and that ratio per core (the batch kernel runs on numba's threads, the baseline
-on one). The sampling's, the integration's and the footprint method's own times, the
-confidence achieved, the area and the mean steps per member are printed beside. Under each
-table, what integrating at ``footprint.rtol`` rather than ``model.rtol`` costs: on the largest
-ensemble, the impacts' distances between the two (median, 99th percentile, largest) and the
-area of the symmetric difference of their footprints. The same table for the intact vehicle
-(``ensemble.debris_catalogue: ""``, no breakup) follows.
+configured earth, the round Earth by default, integrated at ``footprint.rtol``; default
+dispersions: the pieces of the default debris catalogue; the default vehicle climbing through
+2 km): time per refresh of the rolling footprint (sampling, integration, the (containment,
+confidence) footprint and the union together; median and p95 over repeated refreshes of a
+moving state, each with its own seed), members per second, and the same ensemble integrated
+member by member with ``solve_ivp`` RK45 at its default tolerances (rtol 1e-3, the same 3-D
+right-hand side) as the baseline: the ratio of the rates, and that ratio per core (the batch
+kernel runs on numba's threads, the baseline on one). The sampling's, the integration's and
+the footprint method's own times, the confidence achieved, the area and the mean steps per
+member are printed beside, then the CPU time of a refresh (every thread's) and the ratio of
+CPU time per member against the baseline's: on a loaded machine these move less than the wall
+times.
+
+Under each table, what integrating at ``footprint.rtol`` rather than ``model.rtol`` costs, on
+the largest ensemble: the impacts' distances between the two (median, 99th percentile,
+largest) and the symmetric difference of their footprints, beside that of the footprint of
+another ensemble of the same size (the sampling error the tolerance is weighed against). The
+same table for the intact vehicle (``ensemble.debris_catalogue: ""``, no breakup) follows.
 
     python bench/bench_footprint.py [--refreshes 20] [--baseline-members 300] [--set KEY=VALUE]
 """
@@ -57,8 +62,9 @@ def climbing_state(stamp_s: float) -> VehicleState:
     )
 
 
-def _baseline_rate(model: FallModel, members: EnsembleMembers) -> float:
-    """Members per second of solve_ivp RK45 (default tolerances) member by member, one core."""
+def _baseline_rate(model: FallModel, members: EnsembleMembers) -> tuple[float, float]:
+    """Members per second of solve_ivp RK45 (default tolerances) member by member, one core:
+    per second of wall time and per second of the process's CPU time."""
 
     def one(i: int) -> None:
         if model.uses_3d:
@@ -71,9 +77,11 @@ def _baseline_rate(model: FallModel, members: EnsembleMembers) -> float:
 
     one(0)  # compile and first-touch outside the timing
     started = time.perf_counter()
+    cpu_started = time.process_time()
     for i in range(members.size):
         one(i)
-    return members.size / (time.perf_counter() - started)
+    cpu = time.process_time() - cpu_started
+    return members.size / (time.perf_counter() - started), members.size / cpu
 
 
 def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: str) -> None:
@@ -86,7 +94,7 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
         model, climbing_state(0.0), dispersions, 64, seed, settings
     )
     members = sample_members(model, climbing_state(0.0), dispersions, args.baseline_members, seed)
-    baseline_rate = _baseline_rate(model, members)
+    baseline_rate, baseline_cpu_rate = _baseline_rate(model, members)
     cores = int(numba.get_num_threads())
     print(
         f"{label}: {model.settings.earth} Earth, exact model at footprint.rtol "
@@ -96,11 +104,13 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
     print(
         f"{'N':>6} {'median ms':>10} {'p95 ms':>8} {'members/s':>10} {'scipy/s':>8} "
         f"{'ratio':>7} {'per core':>8} {'area km^2':>10} {'confidence':>10} "
-        f"{'sample':>7} {'integrate':>9} {'footprint':>9} {'union':>6} {'steps':>7}"
+        f"{'sample':>7} {'integrate':>9} {'footprint':>9} {'union':>6} {'steps':>7} "
+        f"{'cpu ms':>8} {'cpu ratio':>9}"
     )
     for n in SIZES:
         tracker = FootprintTracker(settings.window_s)
         times = []
+        cpu_times = []
         parts = []
         area = confidence = 0.0
         for k in range(args.refreshes):
@@ -108,7 +118,9 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
             started = time.perf_counter()
             sample_members(model, state, dispersions, n, seed)
             sampling = time.perf_counter() - started
+            cpu_started = time.process_time()
             refresh = tracker.refresh(model, state, dispersions, n, seed, settings)
+            cpu_times.append(time.process_time() - cpu_started)
             times.append(refresh.total_time_s)
             parts.append(
                 (
@@ -126,11 +138,13 @@ def table(params: dict[str, ParameterValue], args: argparse.Namespace, label: st
         parts_ms = np.median(np.array(parts), axis=0) * 1e3
         rate = n / (median / 1e3)
         ratio = rate / baseline_rate
+        cpu = float(np.median(cpu_times))
         print(
             f"{n:>6} {median:>10.1f} {np.percentile(times_ms, 95):>8.1f} {rate:>10.0f} "
             f"{baseline_rate:>8.0f} {ratio:>6.1f}x {ratio / cores:>7.1f}x {area / 1e6:>10.2f} "
             f"{confidence:>10.3f} {parts_ms[0]:>7.1f} {parts_ms[1]:>9.1f} {parts_ms[2]:>9.1f} "
-            f"{parts_ms[3]:>6.1f} {steps:>7.1f}"
+            f"{parts_ms[3]:>6.1f} {steps:>7.1f} {cpu * 1e3:>8.1f} "
+            f"{n / cpu / baseline_cpu_rate:>8.1f}x"
         )
     _tolerance_cost(model, dispersions, settings, SIZES[-1], seed)
     print()
@@ -156,12 +170,17 @@ def _tolerance_cost(
 
     exact, approximate = polygon(tight), polygon(rough)
     changed = exact.symmetric_difference(approximate).area / exact.area
+    # the yardstick: how much the footprint moves between two ensembles of the same size
+    other = sample_members(model, climbing_state(0.0), dispersions, n, seed + 1)
+    resampled = polygon(integrate_ensemble(model, other).impact_enu_m)
+    sampling = exact.symmetric_difference(resampled).area / exact.area
     print(
         f"footprint.rtol {loose.settings.rtol:g} against model.rtol {model.settings.rtol:g} "
         f"(N = {n}): impacts moved median {np.median(moved):.3f} m, p99 "
         f"{np.percentile(moved, 99):.2f} m, largest {moved.max():.1f} m; footprint area "
         f"{approximate.area / 1e6:.3f} against {exact.area / 1e6:.3f} km^2, symmetric "
-        f"difference {100 * changed:.2f} % of it"
+        f"difference {100 * changed:.2f} % of it (another ensemble's footprint at model.rtol: "
+        f"{100 * sampling:.2f} %)"
     )
 
 
