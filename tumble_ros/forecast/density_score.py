@@ -68,8 +68,8 @@ def _smoothed_counts(rows, columns, kernel, counts, line, grid) -> None:  # type
     """Adds to ``grid`` the counts of the cells (rows, columns) correlated with the separable
     ``kernel`` (odd length, symmetric; zero beyond the grid). ``counts`` and ``line`` are
     zeroed scratch grids of the same shape, left zeroed. The counts' cells scatter the kernel
-    along their rows, then each touched cell of those rows scatters it down its column: the
-    work is the cells the kernel reaches, not the whole grid."""
+    along their rows, then each touched row scatters it down the columns: the work is the
+    cells the kernels reach, not the whole grid."""
     shape0, shape1 = grid.shape
     radius = (kernel.size - 1) // 2
     first = np.full(shape0, shape1, np.intp)
@@ -92,18 +92,17 @@ def _smoothed_counts(rows, columns, kernel, counts, line, grid) -> None:  # type
                 line[i, jj] += count * kernel[jj - j + radius]
         first[i] = max(0, first[i] - radius)
         last[i] = min(shape1 - 1, last[i] + radius)
+    # down the columns, a touched row at a time: each output row gains the row times one
+    # weight, contiguous runs that the compiler vectorises
     for i in range(shape0):
         if last[i] < 0:
             continue
-        low = max(0, i - radius)
-        high = min(shape0 - 1, i + radius)
+        for ii in range(max(0, i - radius), min(shape0 - 1, i + radius) + 1):
+            weight = kernel[ii - i + radius]
+            for jj in range(first[i], last[i] + 1):
+                grid[ii, jj] += weight * line[i, jj]
         for jj in range(first[i], last[i] + 1):
-            value = line[i, jj]
-            if value == 0.0:
-                continue
             line[i, jj] = 0.0
-            for ii in range(low, high + 1):
-                grid[ii, jj] += value * kernel[ii - i + radius]
 
 
 def smoothed_counts(
