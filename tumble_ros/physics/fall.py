@@ -32,8 +32,8 @@ from .fall_3d import (
     symmetry_problem,
 )
 from .fall_mode import classify, equilibrium_bracket, period, unstable_equilibria
+from .fronts import integrate_batch, integrate_batch_serial, integrate_one
 from .initial_conditions import flight_path_rates, model_state_vectors
-from .integrator import integrate_batch, integrate_batch_serial, integrate_one
 from .release import Frame, Release
 from .trajectory import Trajectory
 from .wind import WindProfile
@@ -58,7 +58,7 @@ MAX_STEPS = 200_000
 
 @dataclass(frozen=True)
 class InitialState:
-    """Planar initial conditions at release (INTERFACE conventions).
+    """Planar initial conditions at release (docs/model.md, section 1).
 
     Attributes
     ----------
@@ -226,7 +226,7 @@ class FallForecast:
         return self.status == "impact"
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The JSON object of ``tumble-forecast --json`` (INTERFACE.md)."""
+        """The JSON object of ``tumble-forecast --json`` (README, "Command line")."""
         return {
             "impact": self.impact,
             "impact_x_m": self.impact_x_m,

@@ -1,9 +1,10 @@
 """Forecasting 3-D falls (round Earth, or a flat Earth with wind): the public side.
 
 :func:`integrate_releases` integrates N members from a :class:`~.release.Release` with the batch
-kernel of ``integrator_3d``; :func:`forecast_release` integrates one and reports it the way
-:class:`~.fall.FallForecast` does for the planar model, with its recorded trajectory.
-``FallModel.integrate_releases`` and ``FallModel.forecast_release`` delegate here.
+kernel of ``integrator_3d`` (through its array fronts, ``fronts_3d``); :func:`forecast_release`
+integrates one and reports it the way :class:`~.fall.FallForecast` does for the planar model,
+with its recorded trajectory. ``FallModel.integrate_releases`` and
+``FallModel.forecast_release`` delegate here.
 
 Every position and vector a result holds is in the world ENU coordinates (and axes) of the
 origin, Earth-relative, whatever the integration frame.
@@ -20,7 +21,7 @@ import numpy as np
 
 from . import layout
 from .fall_mode import classify, period
-from .integrator_3d import (
+from .fronts_3d import (
     integrate_batch_3d,
     integrate_batch_3d_serial,
     integrate_one_3d,
@@ -28,6 +29,7 @@ from .integrator_3d import (
     path_rates,
 )
 from .release import Frame, Release
+from .trajectory import hermite_resample
 
 if TYPE_CHECKING:
     from .fall import FallModel, ModelSettings
@@ -87,7 +89,7 @@ def kernel_inputs(model: FallModel, release: Release, params: np.ndarray | None)
 def release_path_rates(
     model: FallModel, release: Release, params: np.ndarray | None = None
 ) -> np.ndarray:
-    """gamma'(0) of each member, rad/s: see :func:`integrator_3d.path_rates`."""
+    """gamma'(0) of each member, rad/s: see :func:`fronts_3d.path_rates`."""
     inputs = kernel_inputs(model, release, params)
     wake, breaks, coef = model._aero_args
     heights, table, has_wind = model._wind_args
@@ -303,20 +305,13 @@ class Trajectory3D:
         consecutive samples are more than ``max_interval_s`` apart (cubic Hermite)."""
         if self.t_s.size < 2 or not max_interval_s > 0.0:
             return self
-        from scipy.interpolate import CubicHermiteSpline
-
-        t = self.t_s
-        pieces = [t[:1]]
-        for t0, t1 in zip(t[:-1], t[1:], strict=True):
-            count = max(1, int(math.ceil((t1 - t0) / max_interval_s)))
-            pieces.append(np.linspace(t0, t1, count + 1)[1:])
-        fine_t = np.concatenate(pieces)
-        keep = np.concatenate([[True], np.diff(t) > 0.0])  # a zero-length polish step
-        spline = CubicHermiteSpline(t[keep], self.state[keep], self.derivative[keep], axis=0)
+        fine_t, state, rate = hermite_resample(
+            self.t_s, self.state, self.derivative, max_interval_s
+        )
         return Trajectory3D.from_states(
             fine_t,
-            spline(fine_t),
-            spline.derivative()(fine_t),
+            state,
+            rate,
             self.frame,
             self.constants,
             self.settings_3d,
