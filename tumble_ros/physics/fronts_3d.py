@@ -63,9 +63,8 @@ def integrate_one_3d(
 
 @njit(cache=True, nogil=True)
 def _integrate_row(
-    m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
+    m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason, rec
 ) -> None:
-    no_record = np.empty((0, N_RECORD_3D))
     st, r, _ = integrate_release(
         _state_tuple(y0[m]),
         _release_tuple(c[m]),
@@ -79,7 +78,7 @@ def _integrate_row(
         has_wind,
         out[m],
         False,
-        no_record,
+        rec,
     )
     status[m] = st
     reason[m] = r
@@ -91,9 +90,24 @@ def integrate_batch_3d(
 ) -> None:
     """Integrate every member of a batch (rows of y0, c and params) in parallel."""
     s = _settings_tuple(settings)
+    no_record = np.empty((0, N_RECORD_3D))  # one for all: not an allocation per member
     for m in prange(y0.shape[0]):
         _integrate_row(
-            m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
+            m,
+            y0,
+            c,
+            params,
+            s,
+            wake,
+            breaks,
+            coef,
+            wind_h,
+            wind_t,
+            has_wind,
+            out,
+            status,
+            reason,
+            no_record,
         )
 
 
@@ -103,9 +117,24 @@ def integrate_batch_3d_serial(
 ) -> None:
     """The same as :func:`integrate_batch_3d` on the calling thread only (small batches)."""
     s = _settings_tuple(settings)
+    no_record = np.empty((0, N_RECORD_3D))
     for m in range(y0.shape[0]):
         _integrate_row(
-            m, y0, c, params, s, wake, breaks, coef, wind_h, wind_t, has_wind, out, status, reason
+            m,
+            y0,
+            c,
+            params,
+            s,
+            wake,
+            breaks,
+            coef,
+            wind_h,
+            wind_t,
+            has_wind,
+            out,
+            status,
+            reason,
+            no_record,
         )
 
 
