@@ -2,12 +2,13 @@
 
 Fitted on the landed training points (`fit_density_score`): a robust centre and scatter
 (`tumble_ros.forecast.robust_scatter.robust_location_scatter`) whiten the points, and a
-Gaussian kernel density estimate is binned on a grid in the whitened coordinates (the
-separable sampled Gaussian of ``scipy.ndimage.gaussian_filter``, zero outside the grid,
-compiled to visit only the cells the points reach: `smoothed_counts`): Scott's kernel (``n**(-1/6)`` in whitened units) as a
-pilot, then each point's kernel widened by Abramson's square-root law, so that the tail, where
-the threshold lies, is smooth. The grid spans the 99 % of the training points nearest the
-centre, widened, so that a few gross outliers do not coarsen it.
+Gaussian kernel density estimate is binned on a grid in the whitened coordinates: Scott's
+kernel (``n**(-1/6)`` in whitened units) as a pilot, then each point's kernel widened by
+Abramson's square-root law, so that the tail, where the threshold lies, is smooth. The grid
+spans the 99 % of the training points nearest the centre, widened, so that a few gross
+outliers do not coarsen it. Each kernel is the separable sampled Gaussian of
+``scipy.ndimage.gaussian_filter`` (zero beyond the grid), applied by a compiled filter that
+visits only the cells the points' kernels reach (`smoothed_counts`).
 
 The score of a point (lower = more typical, `DensityScore.scores`): minus the density of its
 grid cell where that is positive; where it is zero (outside the grid, or beyond the kernel's
