@@ -13,7 +13,8 @@
 
 2. The same mixed set released eastwards on the round, rotating Earth (the 3-D tumbling
    body, ``model.earth: round``): trajectories per second, the ratio to the flat model's on
-   the same members, and the worst distance to DOP853 at rtol 1e-10 of the same model.
+   the same members, and the worst distance to DOP853 at rtol 1e-10 of the same model; then
+   the ratio again on one thread by CPU time, which a loaded machine moves least.
 
 3. A high-altitude set: releases from 20 to 150 km at 0.5 to 3 km/s (flight-path angle 0 to
    45 deg, any azimuth and attitude), of the set's debris classes (``HIGH_SET_FRACTIONS``:
@@ -135,6 +136,17 @@ def best_time(run, repetitions: int) -> float:  # type: ignore[no-untyped-def]
     return min(times)
 
 
+def best_cpu_time(run, repetitions: int) -> float:  # type: ignore[no-untyped-def]
+    """The least CPU time of the process over the repetitions, s: on a loaded machine it moves
+    less than the wall time (a thread that waits for a core costs no CPU time)."""
+    times = []
+    for _ in range(repetitions):
+        started = time.process_time()
+        run()
+        times.append(time.process_time() - started)
+    return min(times)
+
+
 def planar_section(args: argparse.Namespace) -> None:
     header = (
         f"{'model':<10} {'N':>6} {'batch traj/s':>13} {'rk45 traj/s':>12} {'ratio':>7} "
@@ -200,7 +212,8 @@ def round_section(args: argparse.Namespace) -> None:
     print("round Earth, exact model, the mixed set released eastwards (3-D tumbling body)")
     print(
         f"{'N':>6} {'round traj/s':>13} {'flat traj/s':>12} {'round/flat':>11} "
-        f"{'steps round':>12} {'steps flat':>11} {'worst |d| m':>12} {'ms (N)':>9}"
+        f"{'steps round':>12} {'steps flat':>11} {'worst |d| m':>12} {'ms (N)':>9} "
+        f"{'cpu round/flat':>15}"
     )
     with ScipyPool(round_model) as pool:
         for n in SIZES:
@@ -218,6 +231,24 @@ def round_section(args: argparse.Namespace) -> None:
                     flat_seconds,
                     best_time(lambda s=states, p=params: flat.integrate_members(s, p), 1),
                 )
+            # the same on one thread, by CPU time: the ratio that a loaded machine moves least
+            round_cpu = flat_cpu = math.inf
+            for _ in range(3 if n >= 1000 else 9):
+                round_cpu = min(
+                    round_cpu,
+                    best_cpu_time(
+                        lambda r=release, p=params: round_model.integrate_releases(
+                            r, p, parallel=False
+                        ),
+                        1,
+                    ),
+                )
+                flat_cpu = min(
+                    flat_cpu,
+                    best_cpu_time(
+                        lambda s=states, p=params: flat.integrate_members(s, p, parallel=False), 1
+                    ),
+                )
             n_ref = n if not args.quick else min(n, 200)
             reference, _, _ = pool.releases(release[:n_ref], params[:n_ref], rtol=1e-10)
             worst = float(np.max(np.linalg.norm(result.impact_enu_m[:n_ref] - reference, axis=1)))
@@ -226,7 +257,7 @@ def round_section(args: argparse.Namespace) -> None:
                 f"{flat_seconds / round_seconds:>10.2f}x "
                 f"{result.out[:, layout.Q_STEPS].mean():>12.1f} "
                 f"{planar.out[:, layout.O_STEPS].mean():>11.1f} {worst:>12.4f} "
-                f"{round_seconds * 1e3:>9.2f}"
+                f"{round_seconds * 1e3:>9.2f} {flat_cpu / round_cpu:>14.2f}x"
             )
     print("targets: round/flat >= 0.75x; worst |d| <= 0.5 m")
     print()

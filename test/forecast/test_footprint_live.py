@@ -13,6 +13,8 @@ from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.live_footprint import (
     FootprintSettings,
     FootprintTracker,
+    ensemble_footprint,
+    footprint_model,
     lead_state,
     measured_acceleration,
     refresh_geojson,
@@ -53,6 +55,28 @@ def test_settings_read_the_new_parameters() -> None:
     settings = FootprintSettings.from_parameters(PARAMETERS)
     assert (settings.containment, settings.confidence) == (0.997, 0.95)
     assert settings.ensemble_size == 2000 and settings.lead_s == 2.0
+
+
+def test_the_footprint_integrates_at_its_own_tolerance() -> None:
+    assert FootprintSettings.from_parameters(PARAMETERS).rtol == 1e-5
+    assert footprint_model(MODEL, replace(SETTINGS, rtol=None)) is MODEL
+    assert footprint_model(MODEL, replace(SETTINGS, rtol=MODEL.settings.rtol)) is MODEL
+    loose = footprint_model(MODEL, replace(SETTINGS, rtol=1e-4))
+    assert loose.settings == replace(MODEL.settings, rtol=1e-4)
+    assert footprint_model(MODEL, replace(SETTINGS, rtol=1e-4)) is loose  # built once
+
+    def impacts(rtol: float) -> np.ndarray:
+        debris = ensemble_footprint(
+            MODEL, climbing(0.0), DISPERSIONS, 17, 3, replace(SETTINGS, rtol=rtol)
+        )
+        return debris.impacts.impact_enu_m
+
+    tight, rough = impacts(1e-9), impacts(1e-4)
+    # Another tolerance integrates differently (not bit for bit), and stays within the error
+    # 1e-4 allows: 50 m over falls of a few km is several times what was measured at 1e-4
+    # (docs/footprint.md), and far below the footprint's scale (kilometres).
+    assert not np.array_equal(tight, rough)
+    assert np.max(np.linalg.norm(tight - rough, axis=1)) < 50.0
 
 
 def test_refresh_seeds_are_reproducible_and_independent() -> None:
