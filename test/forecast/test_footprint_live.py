@@ -73,8 +73,8 @@ def test_the_footprint_integrates_at_its_own_tolerance() -> None:
 
     tight, rough = impacts(1e-9), impacts(1e-4)
     # Another tolerance integrates differently (not bit for bit), and stays within the error
-    # 1e-4 allows: 50 m over falls of a few km is several times what was measured at 1e-4
-    # (docs/footprint.md), and far below the footprint's scale (kilometres).
+    # 1e-4 allows: 50 m is above the largest move of any of 10000 breakup pieces measured at
+    # 1e-4 against 1e-7 (30 m), and far below the footprint's scale (kilometres).
     assert not np.array_equal(tight, rough)
     assert np.max(np.linalg.norm(tight - rough, axis=1)) < 50.0
 
