@@ -1,14 +1,12 @@
 """Impact limits: keep-out areas and corridors, and how far a forecast is from violating each.
 
-The limits file is a GeoJSON FeatureCollection (RFC 7946, WGS-84) of Polygon or MultiPolygon
-features with the properties ``name`` (unique) and ``kind``:
+The limits file (`tumble_ros.forecast.limit_areas`, whose names this module re-exports) is a
+GeoJSON FeatureCollection (RFC 7946, WGS-84) of Polygon or MultiPolygon features with the
+properties ``name`` (unique) and ``kind``:
 
 - ``keep_out``: a town, a ship lane, an installation; violated when debris can land inside;
 - ``corridor``: the impact-limit lines around the allowed impact region; violated when the IIP,
   the nominal impact or the footprint leaves it.
-
-A polygon that is not valid is refused, not repaired: a limit line is approved safety data, and the
-geometry library's guess at what a self-intersecting ring meant is not what was approved.
 
 For each area and one forecast (`check_limits`): ``nominal_inside`` and ``iip_inside`` (the point
 in the area, its edge included), ``footprint_intersects`` (the footprint meets the area; None
@@ -29,10 +27,9 @@ the ground, taken in a `LocalPlane` centred on the forecast (within 1e-4 of the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Literal
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -40,33 +37,28 @@ from numpy.typing import ArrayLike
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.ops import polylabel
 
-from tumble_ros.forecast.area_features import (
-    Area,
-    AreaFileError,
-    GroundAreas,
-    area_features,
-    read_area_file,
-)
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geodesy import ground_up_m as ground_up_m_of
+from tumble_ros.forecast.limit_areas import (
+    CLEAR,
+    CORRIDOR,
+    FILL_OPACITY,
+    KEEP_OUT,
+    LIMIT_KINDS,
+    STATE_COLOURS,
+    VIOLATION,
+    WARNING,
+    AreaState,
+    LimitArea,
+    LimitKind,
+    LimitsError,
+    LimitSet,
+    area_state,
+    limits_from_geojson,
+    limits_from_parameters,
+    load_limits,
+)
 from tumble_ros.forecast.local_plane import LocalPlane
-
-LimitKind = Literal["keep_out", "corridor"]
-KEEP_OUT: LimitKind = "keep_out"
-CORRIDOR: LimitKind = "corridor"
-LIMIT_KINDS: tuple[LimitKind, ...] = (KEEP_OUT, CORRIDOR)
-
-AreaState = Literal["clear", "warning", "violation"]
-CLEAR: AreaState = "clear"
-WARNING: AreaState = "warning"
-VIOLATION: AreaState = "violation"
-#: Stroke and fill colours of the areas by state (simplestyle properties of GeoJSON viewers).
-STATE_COLOURS: dict[AreaState, str] = {
-    CLEAR: "#2e7d32",
-    WARNING: "#f9a825",
-    VIOLATION: "#c62828",
-}
-FILL_OPACITY = 0.25
 
 # polylabel's tolerance, as a fraction of the part's area / perimeter: that ratio is at most the
 # inscribed radius of a convex part (equal for a long strip, half of it for a disk), so the
@@ -81,126 +73,6 @@ _DEPTH_SIZE_FRACTION = 1e-5
 # Bisection steps on negative buffers for a part thinner than the tolerance: 2^-12 of it.
 _THIN_DEPTH_STEPS = 12
 _DEGREE_DECIMALS = 8
-
-
-class LimitsError(AreaFileError):
-    """A limits file that cannot be used; the one-line message names the file and the feature."""
-
-
-@dataclass(frozen=True)
-class LimitArea:
-    """One area of a limits file.
-
-    Attributes
-    ----------
-    name : str
-        Its ``name`` property (unique in the file).
-    kind : str
-        ``keep_out`` or ``corridor``.
-    geometry_lonlat : shapely.Polygon or shapely.MultiPolygon
-        Valid and oriented, in (longitude, latitude) degrees.
-    properties : dict
-        All of the feature's properties.
-    """
-
-    name: str
-    kind: LimitKind
-    geometry_lonlat: Area
-    properties: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class LimitSet:
-    """The areas of a limits file, ready to be checked.
-
-    Attributes
-    ----------
-    areas : tuple of LimitArea
-        In file order.
-    source : str
-        Where they came from (a path), for messages.
-    """
-
-    areas: tuple[LimitArea, ...]
-    source: str = ""
-    ground: GroundAreas = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "areas", tuple(self.areas))
-        names = [area.name for area in self.areas]
-        if len(set(names)) != len(names):
-            raise LimitsError(f"{self.source or 'limits'}: area names must be unique")
-        object.__setattr__(
-            self, "ground", GroundAreas([area.geometry_lonlat for area in self.areas])
-        )
-
-    def __len__(self) -> int:
-        return len(self.areas)
-
-
-def limits_from_geojson(document: Any, source: str) -> LimitSet:
-    """A `LimitSet` from a parsed limits GeoJSON document.
-
-    Raises
-    ------
-    LimitsError
-        One line naming the file and the feature: not a FeatureCollection, a geometry that is not a
-        Polygon or MultiPolygon, malformed or out-of-range coordinates, an invalid polygon, a
-        missing or empty ``name``, a name used twice, an unknown ``kind``.
-    """
-    try:
-        features, _ = area_features(document, source, repair=False)
-    except AreaFileError as exc:
-        raise LimitsError(str(exc)) from None
-    areas: list[LimitArea] = []
-    seen: set[str] = set()
-    for feature in features:
-        name = feature.properties.get("name")
-        where = f"{source}: {feature.label}"
-        if not isinstance(name, str) or not name.strip():
-            raise LimitsError(f"{where}: needs a non-empty string property 'name'")
-        if name in seen:
-            raise LimitsError(f"{where}: the name {name!r} is used by an earlier area")
-        seen.add(name)
-        kind = feature.properties.get("kind")
-        if kind not in LIMIT_KINDS:
-            raise LimitsError(
-                f"{where}: unknown kind {kind!r} (expected one of {', '.join(LIMIT_KINDS)})"
-            )
-        areas.append(LimitArea(name, kind, feature.geometry, feature.properties))
-    return LimitSet(tuple(areas), source)
-
-
-def load_limits(path: str | Path) -> LimitSet:
-    """Read a limits file (``limits.geojson``; a bare name is looked up in the package data).
-
-    Raises
-    ------
-    LimitsError
-        If the file is missing, is not JSON, or fails `limits_from_geojson`.
-    """
-    try:
-        document, resolved = read_area_file(path, "limits file")
-    except AreaFileError as exc:
-        raise LimitsError(str(exc)) from None
-    return limits_from_geojson(document, str(resolved))
-
-
-def limits_from_parameters(params: Mapping[str, Any]) -> LimitSet | None:
-    """The limits ``limits.geojson`` names, or None for the empty string.
-
-    Raises
-    ------
-    LimitsError
-        If the file cannot be used (the message starts with the parameter's name).
-    """
-    value = str(params["limits.geojson"])
-    if value == "":
-        return None
-    try:
-        return load_limits(value)
-    except LimitsError as exc:
-        raise LimitsError(f"limits.geojson: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -518,15 +390,6 @@ def evaluate_limits(
     )
 
 
-def area_state(violated: bool, time_to_violation_s: float | None, warning_s: float) -> AreaState:
-    """``violation`` if violated, ``warning`` if the time to violation is below ``warning_s``."""
-    if violated:
-        return VIOLATION
-    if time_to_violation_s is not None and time_to_violation_s < warning_s:
-        return WARNING
-    return CLEAR
-
-
 def _rounded_rings(polygon: Polygon) -> list[list[list[float]]]:
     return [
         np.round(np.asarray(ring.coords)[:, :2], _DEGREE_DECIMALS).tolist()
@@ -639,3 +502,34 @@ def combine_statuses(
             )
         )
     return combined
+
+
+__all__ = [
+    "CLEAR",
+    "CORRIDOR",
+    "FILL_OPACITY",
+    "KEEP_OUT",
+    "LIMIT_KINDS",
+    "STATE_COLOURS",
+    "VIOLATION",
+    "WARNING",
+    "AreaState",
+    "ForecastInPlane",
+    "LimitArea",
+    "LimitKind",
+    "LimitSet",
+    "LimitStatus",
+    "LimitsError",
+    "LimitsInPlane",
+    "area_state",
+    "check_limits",
+    "combine_statuses",
+    "evaluate_limits",
+    "forecast_in_plane",
+    "inscribed_radius_m",
+    "limit_features",
+    "limits_from_geojson",
+    "limits_from_parameters",
+    "limits_in_plane",
+    "load_limits",
+]
