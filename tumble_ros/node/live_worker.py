@@ -485,3 +485,53 @@ def status_values(status: LiveStatus) -> tuple[dict[str, object], str | None]:
         # The worker runs in the background: on a machine too busy for it, say so.
         problem = f"footprint refresh {status.busy_s:.1f} s in the making (the worker is starved?)"
     return values, problem
+
+
+def start_beside(
+    live: LiveWorker,
+    footprint: FootprintConfig,
+    warm_up: Callable[[], str],
+    stopping: threading.Event,
+) -> tuple[LiveUpdate, str]:
+    """Start ``live``'s worker process (a fresh interpreter: seconds) while ``warm_up`` runs on
+    this thread, and wait for both.
+
+    Parameters
+    ----------
+    live : LiveWorker
+        The client whose process to start, with ``footprint``.
+    warm_up : callable
+        The caller's own warm-up; it returns a summary line.
+    stopping : threading.Event
+        Set when the node shuts down: the wait ends at once then.
+
+    Returns
+    -------
+    (LiveUpdate, str)
+        The worker's warm-up refresh, and the summary of ``warm_up``.
+
+    Raises
+    ------
+    WorkerStartError
+        If the worker did not start (or the node is shutting down).
+    """
+    warm: list[LiveUpdate] = []
+    failure: list[BaseException] = []
+
+    def start() -> None:
+        try:
+            warm.append(live.start(footprint))
+        except BaseException as exc:
+            failure.append(exc)
+
+    starter = threading.Thread(target=start, name="footprint-start", daemon=True)
+    starter.start()
+    summary = warm_up()
+    deadline = time.monotonic() + START_TIMEOUT_S + 5.0
+    while starter.is_alive() and time.monotonic() < deadline:
+        starter.join(0.1)
+        if stopping.is_set():
+            raise WorkerStartError("the node is shutting down")
+    if failure or not warm:
+        raise WorkerStartError(f"footprint worker: {failure[0] if failure else 'no answer'}")
+    return warm[0], summary

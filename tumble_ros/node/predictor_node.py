@@ -1,24 +1,10 @@
 """The ``predictor`` node: a managed (lifecycle) node that follows the vehicle's state, keeps the
 live safety picture up to date and forecasts the fall at a termination.
 
-This module is the wiring; each job has its own module (docs/node.md draws the whole):
-
-- :mod:`~tumble_ros.node.ros_parameters`: the parameters, declared at construction;
-- :mod:`~tumble_ros.node.state_input`: the vehicle state's input of ``state.source`` (pose and
-  twist, Odometry, or GNSS with an IMU) into the state history;
-- :mod:`~tumble_ros.node.termination_intake`: the terminations in (their instants and seqs);
-- :mod:`~tumble_ros.node.termination_worker`: the termination worker thread and the records;
-- :mod:`~tumble_ros.node.live_worker`, :mod:`~tumble_ros.node.footprint_process`,
-  :mod:`~tumble_ros.node.footprint_ticks`: the footprint in its own process, and its ticks;
-  :mod:`~tumble_ros.node.live_decisions`: what each refresh decides beside the footprint there
-  (the limits, the risk);
-- :mod:`~tumble_ros.node.live_iip`: the vacuum IIP at ``iip.rate_hz`` and the alarm;
-- :mod:`~tumble_ros.node.outputs`: the ``debris/*`` lifecycle publishers, ``debris/forecast`` and
-  the audit file;
-- :mod:`~tumble_ros.node.console_sink`: the Foxglove console (``console.port``), fed what the
-  outputs published;
-- :mod:`~tumble_ros.node.diagnostics`: the health and ``/diagnostics``;
-- :mod:`~tumble_ros.node.guard`: every callback guarded, so that a fault stays local.
+This module is the wiring; each job has its own module of ``tumble_ros.node`` (docs/node.md
+lists them and draws the whole: the state input, the termination intake and worker, the
+footprint worker process and its ticks, the vacuum IIP and the alarm, the outputs, the console
+sink, the diagnostics, the fault guard).
 
 The life cycle (``predictor/get_state``, ``predictor/change_state``, ...):
 
@@ -41,13 +27,7 @@ The life cycle (``predictor/get_state``, ``predictor/change_state``, ...):
 A termination received while the node is not active is not forecast: it is recorded (status
 ``inactive`` or ``unconfigured``), logged and counted, and ``~/terminate`` answers with that.
 
-Callback groups (a ``MultiThreadedExecutor``, :mod:`tumble_ros.node.executor`): the state
-subscriptions share one mutually exclusive group, the termination subscriptions another,
-``~/terminate`` one of its own (it waits for its forecast, blocking one executor thread and
-nothing else), the diagnostics timer, the footprint ticks, the IIP's ticks with the alarm's
-timer and the console's vehicle timer one each; the lifecycle and
-parameter services and the autostart use the node's default group, so that transitions never
-overlap.
+The callback groups and the threads: docs/node.md.
 """
 
 from __future__ import annotations
@@ -75,15 +55,14 @@ from tumble_ros.forecast.termination_record import RecordContext, RecordStatus
 from tumble_ros.node import conversions
 from tumble_ros.node.console_sink import ConsoleSink
 from tumble_ros.node.diagnostics import Diagnostics, Health, Sources
-from tumble_ros.node.footprint_process import LiveUpdate
 from tumble_ros.node.footprint_ticks import FootprintTicks
 from tumble_ros.node.footprint_worker import FootprintConfig
 from tumble_ros.node.guard import FaultGuard, FaultInjector
 from tumble_ros.node.live_iip import LiveIip
 from tumble_ros.node.live_worker import (
-    START_TIMEOUT_S,
     LiveWorker,
     WorkerStartError,
+    start_beside,
     status_values,
 )
 from tumble_ros.node.outputs import ForecastOutputs, RecordOutputs
@@ -100,10 +79,9 @@ from tumble_ros.node.termination_worker import (
 )
 from tumble_ros.parameters import NODE_NAME, ParameterError, number
 
-#: How long the termination worker may take to finish its termination at cleanup or shutdown, s.
-WORKER_STOP_S = 0.5
-#: How long the footprint worker process may take to stop, s.
-LIVE_STOP_S = 0.5
+#: How long the termination worker (WORKER_STOP_S) and the footprint worker process
+#: (LIVE_STOP_S) may take to stop at cleanup or shutdown, s.
+WORKER_STOP_S = LIVE_STOP_S = 0.5
 
 
 @dataclass
@@ -403,27 +381,10 @@ class PredictorNode(LifecycleNode):
         holder.append(configured)
         self._configured = configured
         self._records.console = console
-        # The worker process starts (a fresh interpreter) while this one warms up.
-        warm: list[LiveUpdate] = []
-        failure: list[BaseException] = []
-
-        def start_live() -> None:
-            try:
-                warm.append(live.start(footprint))
-            except BaseException as exc:
-                failure.append(exc)
-
-        starter = threading.Thread(target=start_live, name="footprint-start", daemon=True)
-        starter.start()
-        summary = worker.warm_up(config)
-        deadline = time.monotonic() + START_TIMEOUT_S + 5.0
-        while starter.is_alive() and time.monotonic() < deadline:
-            starter.join(0.1)
-            if self._stopping.is_set():
-                raise WorkerStartError("the node is shutting down")
-        if failure or not warm:
-            raise WorkerStartError(f"footprint worker: {failure[0] if failure else 'no answer'}")
-        outputs.live(warm[0], config.world_frame, pause=lambda: None)
+        warm, summary = start_beside(
+            live, footprint, lambda: worker.warm_up(config), self._stopping
+        )
+        outputs.live(warm, config.world_frame, pause=lambda: None)
         outputs.forget_pictures()
         live.set_rate(number(config.values, "footprint.rate_hz"))
         worker.start()
@@ -564,14 +525,12 @@ class PredictorNode(LifecycleNode):
             )
         if configured is None:
             return
-        rate_changed = (
-            configured.config.values["footprint.rate_hz"] != config.values["footprint.rate_hz"]
-        )
-        for name in ("console.port", "console.host"):
-            if configured.config.values[name] != config.values[name]:
-                self.get_logger().info(
-                    f"{name} {config.values[name]} takes effect at the next configure"
-                )
+        old = configured.config.values
+        rate_changed = old["footprint.rate_hz"] != config.values["footprint.rate_hz"]
+        for name in [n for n in ("console.port", "console.host") if old[n] != config.values[n]]:
+            self.get_logger().info(
+                f"{name} {config.values[name]} takes effect at the next configure"
+            )
         configured.config = config
         self._live_iip.configure(config, configured.outputs)
         self._ticks.set_settings(number(config.values, "footprint.lead_s"), config.max_age_s)
