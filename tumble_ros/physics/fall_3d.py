@@ -300,6 +300,24 @@ class Trajectory3D:
             has_wind=has_wind,
         )
 
+    def resampled_alpha(self, max_interval_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The times and the continuous angle of attack of `resampled`, without the positions,
+        vectors and heights it also converts: what the period of the fall needs (s, rad)."""
+        if self.t_s.size < 2 or not max_interval_s > 0.0:
+            return self.t_s, self.alpha_rad
+        fine_t, state, _ = hermite_resample(self.t_s, self.state, self.derivative, max_interval_s)
+        angles = np.empty((state.shape[0], 2))
+        observe_path(
+            np.ascontiguousarray(state),
+            self.constants,
+            self.settings_3d,
+            self.wind_heights,
+            self.wind_table,
+            self.has_wind,
+            angles,
+        )
+        return fine_t, angles[:, 0]
+
     def resampled(self, max_interval_s: float) -> Trajectory3D:
         """The same fall at the step times plus enough points between them that no two
         consecutive samples are more than ``max_interval_s`` apart (cubic Hermite)."""
@@ -418,8 +436,8 @@ def forecast_release(
     velocity = results.impact_velocity_enu_m_s[0] if impacted else None
     period_s = None
     if trajectory is not None and trajectory.t_s.size >= 2:
-        fine = trajectory.resampled(max(trajectory.t_s[-1] / 4000.0, 1e-3))
-        period_s = period(fine.t_s, fine.alpha_rad, mode)
+        fine_t, fine_alpha = trajectory.resampled_alpha(max(trajectory.t_s[-1] / 4000.0, 1e-3))
+        period_s = period(fine_t, fine_alpha, mode)
     return ReleaseForecast(
         status=layout.STATUS_NAMES[status],
         reason=layout.REASON_TEXT[reason],
