@@ -83,20 +83,8 @@ def demo_map_content(
             if (f.get("properties") or {}).get("kind") == "footprint"
         ]
         footprint = {"type": "FeatureCollection", "features": parts} if parts else None
-    impacts = messages.get("debris/impact_points", [])
-    impact_points = (
-        np.array([(p.position.x, p.position.y, p.position.z) for p in impacts[-1].poses])
-        if impacts
-        else np.empty((0, 3))
-    )
-    paths = messages.get("debris/path", [])
-    fall = (
-        np.array(
-            [(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in paths[-1].poses]
-        )
-        if paths
-        else np.empty((0, 3))
-    )
+    impact_points = latest_impact_points(messages)
+    fall = latest_fall_path(messages)
     nominal = record.get("nominal_impact") or {}
     nominal_lonlat = (
         [float(nominal["longitude_deg"]), float(nominal["latitude_deg"])]
@@ -136,3 +124,24 @@ def write_demo_map(
     """Write the page of `demo_map_content` to ``path``; returns the path."""
     content = demo_map_content(messages, record, origin, limits, population, warning_s)
     return write_map_page(path, content)
+
+
+def latest_impact_points(messages: Mapping[str, Sequence[Any]]) -> np.ndarray:
+    """The last ``debris/impact_points`` message's points, (n, 3) world ENU m; (0, 3) without
+    one. ``messages``: the output bag's deserialised messages by topic, no leading slash."""
+    impacts = messages.get("debris/impact_points", [])
+    if not impacts:
+        return np.empty((0, 3))
+    poses = impacts[-1].poses
+    return np.array([(p.position.x, p.position.y, p.position.z) for p in poses]).reshape(-1, 3)
+
+
+def latest_fall_path(messages: Mapping[str, Sequence[Any]]) -> np.ndarray:
+    """The last ``debris/path`` message's positions, (n, 3) world ENU m; (0, 3) without one."""
+    paths = messages.get("debris/path", [])
+    if not paths:
+        return np.empty((0, 3))
+    poses = paths[-1].poses
+    return np.array(
+        [(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in poses]
+    ).reshape(-1, 3)

@@ -16,7 +16,7 @@ import numpy as np
 from tumble_ros.bag.io import open_bag
 from tumble_ros.forecast.area_features import read_area_file
 from tumble_ros.forecast.geodesy import GeodeticOrigin, enu_to_geodetic
-from tumble_ros.report.demo_map import write_demo_map
+from tumble_ros.report.demo_map import latest_fall_path, latest_impact_points, write_demo_map
 from tumble_ros.report.figures import save_figure
 
 
@@ -109,20 +109,8 @@ def write_demo_report(
     geojson = messages.get("debris/footprint_geojson", [])
     if geojson:
         (out / "forecast.geojson").write_text(geojson[-1].data, encoding="utf-8")
-    impacts = messages.get("debris/impact_points", [])
-    impact_points = (
-        np.array([(p.position.x, p.position.y) for p in impacts[-1].poses], dtype=float)
-        if impacts
-        else np.empty((0, 2))
-    )
-    paths = messages.get("debris/path", [])
-    fall = (
-        np.array(
-            [(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in paths[-1].poses]
-        )
-        if paths
-        else np.empty((0, 3))
-    )
+    impact_points = latest_impact_points(messages)[:, :2]
+    fall = latest_fall_path(messages)
     area = None
     if geojson:
         for feature in json.loads(geojson[-1].data).get("features", []):
