@@ -444,8 +444,13 @@ def test_a_termination_during_a_refresh_is_answered_before_that_refresh_goes_out
                     lambda m: json.loads(m.data)["properties"]["ensemble_size"] == LARGE_ENSEMBLE,
                     start=start,
                 )
-                # The next refresh starts as soon as this one is out (it takes longer than the
-                # period): terminate now, while it computes.
+                # The next refresh starts at the next tick, on a whole period of the node's
+                # clock (the system clock here): terminate just after that tick, while the
+                # refresh it started computes (it takes longer than a period). A sleep, not a
+                # wait on a condition: what is placed here is the trigger's instant.
+                period_s = 1.0 / RATE_HZ
+                now_s = time.time()
+                time.sleep(math.ceil(now_s / period_s) * period_s - now_s + 0.1 * period_s)
                 record = terminate(probe)
                 # the first refresh computed after the termination arrived
                 during = live.wait_for(
