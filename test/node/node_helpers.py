@@ -17,6 +17,7 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -429,3 +430,26 @@ def streaming(probe: Any, vehicle: Climb, rate_hz: float = 50.0) -> Iterator[Non
         yield
     finally:
         probe.node.destroy_timer(timer)
+
+
+def replay_command(bag: Path | str, rate: float, *extra: str) -> list[str]:
+    """``tumble-replay BAG --rate R`` (as a module of this interpreter) that waits up to 30 s for
+    its subscribers and 2 s for every message to be acknowledged, with ``extra`` flags."""
+    return [
+        sys.executable,
+        "-m",
+        "tumble_ros.cli.replay",
+        str(bag),
+        "--rate",
+        f"{rate:g}",
+        "--wait-for-subscribers",
+        "30",
+        "--wait-for-all-acked",
+        "2",
+        *extra,
+    ]
+
+
+def replay_bag(bag: Path | str, rate: float) -> None:
+    """Replay a bag to the end (`replay_command`); a failed replay fails the test."""
+    subprocess.run(replay_command(bag, rate), check=True, timeout=120, capture_output=True)

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from node_helpers import ORIGIN
+from node_helpers import ORIGIN, replay_command
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from shapely.geometry import MultiPolygon, Polygon
 from std_msgs.msg import String
@@ -106,20 +106,7 @@ class Documents:
 
 def _replay(bag: Path, rate: float) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "tumble_ros.cli.replay",
-            str(bag),
-            "--rate",
-            f"{rate:g}",
-            "--clock",
-            "--wait-for-subscribers",
-            "30",
-            "--wait-for-all-acked",
-            "2",
-            "--quiet",
-        ],
+        replay_command(bag, rate, "--clock", "--quiet"),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )

@@ -8,12 +8,11 @@ state at that instant.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from typing import Any
 
 import numpy as np
 import pytest
+from node_helpers import replay_bag
 
 from tumble_ros.bag.io import demo_flight_path, open_bag
 from tumble_ros.forecast.geodesy import GeodeticOrigin
@@ -27,26 +26,6 @@ RATE = 5.0
 
 def _stamp(stamp: Any) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
-
-
-def _replay(bag: Any) -> None:
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "tumble_ros.cli.replay",
-            str(bag),
-            "--rate",
-            str(RATE),
-            "--wait-for-subscribers",
-            "30",
-            "--wait-for-all-acked",
-            "2",
-        ],
-        check=True,
-        timeout=120,
-        capture_output=True,
-    )
 
 
 def _offline_forecast() -> tuple[float, np.ndarray]:
@@ -97,10 +76,10 @@ def _impact(record: dict[str, Any]) -> np.ndarray:
 def test_two_replays_give_the_same_forecast_as_the_core_offline(probe: Any) -> None:
     probe.wait_connected()
     seen = max((r["seq"] for r in probe.records()), default=0)
-    _replay(demo_flight_path())
+    replay_bag(demo_flight_path(), RATE)
     first = _stamped_record(probe, seen)
     seen = max(r["seq"] for r in probe.records())
-    _replay(demo_flight_path())
+    replay_bag(demo_flight_path(), RATE)
     second = _stamped_record(probe, seen)
 
     # identical forecasts: the stamped instant picks the same interpolated state each time

@@ -19,13 +19,12 @@ nanoseconds, the same for the pose and the twist (test_replay_through_node.py).
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from node_helpers import replay_bag
 from tracker_helpers import use_source
 
 from tumble_ros.cli import flightgen
@@ -58,30 +57,10 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return bags
 
 
-def _replay(bag: Path) -> None:
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "tumble_ros.cli.replay",
-            str(bag),
-            "--rate",
-            str(RATE),
-            "--wait-for-subscribers",
-            "30",
-            "--wait-for-all-acked",
-            "2",
-        ],
-        check=True,
-        timeout=120,
-        capture_output=True,
-    )
-
-
 def _replayed_record(probe: Any, bag: Path) -> dict[str, Any]:
     """The 'ok' record of the stamped termination of one replay of ``bag``."""
     seen = max((r["seq"] for r in probe.records()), default=0)
-    _replay(bag)
+    replay_bag(bag, RATE)
 
     def fresh_stamped(record: dict[str, Any]) -> bool:
         return record["seq"] > seen and record["source"] == "stamped" and record["status"] == "ok"
