@@ -46,6 +46,9 @@ J2 = 1.08262668e-3
 # within a few thousand kilometres of the surface (test/physics/test_earth.py); the accurate
 # conversion repeats until the latitude stops changing.
 _LATITUDE_STEPS_ACCURATE = 6
+# The one-step form of height_and_up: e'^2 b a^3 and e^2 a b^3.
+_NUMERATOR_FACTOR = WGS84_EP2 * WGS84_B_M * WGS84_A_M**3
+_DENOMINATOR_FACTOR = WGS84_E2 * WGS84_A_M * WGS84_B_M**3
 
 
 @njit(cache=True, nogil=True)
@@ -112,16 +115,30 @@ def ecef_to_geodetic(x: float, y: float, z: float) -> tuple:
 def height_and_up(x: float, y: float, z: float) -> tuple:
     """Ellipsoidal height (m) and the unit ellipsoid normal ("up") at an ECEF point.
 
-    The integrator's fast path: one Bowring step, no inverse trigonometric function.
-    Returns (h, up_x, up_y, up_z); at a pole the normal is +-z.
+    The integrator's fast path, called at every stage: one Bowring step from the start
+    tan(beta) = z a / (p b), as ``_latitude_and_height(p, z, 1)``, written so that neither
+    p = sqrt(x^2 + y^2) nor a division by it is needed. With k = 1 / sqrt(p^2 b^2 + z^2 a^2),
+    cos(beta) = p b k and sin(beta) = z a k, so the step's numerator and denominator are
+    z N and p D with N = 1 + e'^2 b a^3 z^2 k^3 and D = 1 - e^2 a b^3 p^2 k^3; then, with
+    m = 1 / sqrt(z^2 N^2 + p^2 D^2): sin(phi) = z N m, cos(phi) = p D m, and
+    up = (cos(phi) x / p, cos(phi) y / p, sin(phi)) = (D m x, D m y, N m z),
+    h = p cos(phi) + z sin(phi) - a sqrt(1 - e^2 sin^2(phi)) = (p^2 D + z^2 N) m - a sqrt(...).
+    At a pole (p = 0) they give up = (0, 0, +-1) and h = |z| - b to rounding; it is taken exactly.
+    Returns (h, up_x, up_y, up_z).
     """
-    # sqrt rather than hypot: no overflow is possible at Earth-scale coordinates, and
-    # hypot's care costs the kernel's hottest path
-    p = math.sqrt(x * x + y * y)
-    sin_lat, cos_lat, height = _latitude_and_height(p, z, 1)
-    if p == 0.0:
-        return height, 0.0, 0.0, sin_lat
-    return height, cos_lat * x / p, cos_lat * y / p, sin_lat
+    p_sq = x * x + y * y
+    if p_sq == 0.0:  # on the axis: a pole (exactly, where the lines below round)
+        return abs(z) - WGS84_B_M, 0.0, 0.0, 1.0 if z >= 0.0 else -1.0
+    z_sq = z * z
+    k = 1.0 / math.sqrt(p_sq * (WGS84_B_M * WGS84_B_M) + z_sq * (WGS84_A_M * WGS84_A_M))
+    k_cubed = k * k * k
+    n = 1.0 + _NUMERATOR_FACTOR * z_sq * k_cubed
+    d = 1.0 - _DENOMINATOR_FACTOR * p_sq * k_cubed
+    m = 1.0 / math.sqrt(z_sq * n * n + p_sq * d * d)
+    dm = d * m
+    sin_lat = n * m * z
+    height = (p_sq * d + z_sq * n) * m - WGS84_A_M * math.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat)
+    return height, dm * x, dm * y, sin_lat
 
 
 @njit(cache=True, nogil=True)
