@@ -192,7 +192,16 @@ _tumble_setup_env() {
     _tumble_prepend PATH "$_tumble_base/install/tumble_ros/lib/tumble_ros"
     hash -r
 
-    export NUMBA_CACHE_DIR="$_tumble_numba_cache"
+    # numba checks a cached kernel only against its own file, not the files of the functions
+    # it calls: a change to physics/earth.py would leave the kernels that inline it stale. So
+    # the cache is one directory per digest of every module that uses numba, and the others go.
+    local digest
+    digest=$(grep -rl --include='*.py' numba "$repo/tumble_ros" | LC_ALL=C sort | xargs cat |
+        sha1sum | cut -c1-16)
+    if [ -d "$_tumble_numba_cache" ]; then
+        find "$_tumble_numba_cache" -mindepth 1 -maxdepth 1 ! -name "$digest" -exec rm -rf {} +
+    fi
+    export NUMBA_CACHE_DIR="$_tumble_numba_cache/$digest"
     # mypy's cache holds what it read of the venv's libraries: one per venv.
     export MYPY_CACHE_DIR="$_tumble_mypy_cache"
     # The forecast code calls numba kernels from several threads: it needs a thread-safe
