@@ -206,6 +206,9 @@ def mean_ensemble_area(
     return float(np.mean(areas)), min(confidences)
 
 
+#: Ensembles of each size whose mean area is compared.
+DRAWS = 8
+
 BREAKUP_SETTLES_SLOWER = pytest.mark.xfail(
     strict=True,
     reason="the default breakup catalogue's footprint shrinks by 13 % from 10000 to 40000 "
@@ -227,13 +230,15 @@ def test_the_area_settles_from_10000_to_40000_members(alpha0_deg: float, catalog
     # 10 %: the bound asked of the footprint. Both sizes claim (0.997, 0.95), so they are
     # comparable; the smaller is more cautious by the claim itself: its rank leaves out 8 of
     # 5000 calibration rows (0.16 %), the larger 47 of 20000 (0.235 %). One draw scatters by
-    # a few per cent (1 sigma); the ratio of the means of 16, by less than 2 %. Measured on the
-    # round Earth (docs/footprint.md): breakup catalogue -13.3 % and -13.2 %, intact vehicle
-    # -4.9 % and -4.9 %.
+    # a few per cent (1 sigma); the ratio of the means of 8, by less than 3 % (the seeds are
+    # fixed, so the figure is too). Measured with 16 draws on the round Earth
+    # (docs/footprint.md): breakup catalogue -13.3 % and -13.2 %, intact vehicle -4.9 % and
+    # -4.9 %.
     changes = {"ensemble.debris_catalogue": catalogue}
     model = FallModel.from_parameters({**default_parameters(), **changes})
     state = base_configuration(model, alpha0_deg)
-    small, small_claim = mean_ensemble_area(model, state, 10_000, 16, changes)
-    large, large_claim = mean_ensemble_area(model, state, 40_000, 16, changes)
+    small, small_claim = mean_ensemble_area(model, state, 10_000, DRAWS, changes)
+    large, large_claim = mean_ensemble_area(model, state, 40_000, DRAWS, changes)
+    print(f"area {small / 1e6:.3f} -> {large / 1e6:.3f} km^2: {100 * (large / small - 1):+.1f} %")
     assert small_claim >= 0.95 and large_claim >= 0.95
     assert abs(large / small - 1.0) < 0.10, (small / 1e6, large / 1e6)

@@ -1,7 +1,8 @@
 """Recorded flights through the running node: tumble-replay into the predictor.
 
-The bundled demo bag is replayed (at 5x, so the test stays short) into the installed node
-twice. The stamped termination fixes the instant whatever the DDS delivery order, so both
+The last 15 s of the bundled demo bag (its stamped termination among them) are replayed at 5x
+into the installed node twice: the whole 140 s ascent would only add states long before the
+termination instant, which the node keeps but does not use for it. The stamped termination fixes the instant whatever the DDS delivery order, so both
 replays must give the same forecast, equal to the core's offline forecast of the recorded
 state at that instant.
 """
@@ -10,11 +11,13 @@ from __future__ import annotations
 
 from typing import Any
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from node_helpers import replay_bag
 
-from tumble_ros.bag.io import demo_flight_path, open_bag
+from tumble_ros.bag.io import add_topic, create_bag, demo_flight_path, open_bag
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.state_history import PoseSample, StateHistory, TwistSample
 from tumble_ros.forecast.termination import forecast_termination
@@ -22,6 +25,8 @@ from tumble_ros.parameters import default_parameters
 from tumble_ros.physics import FallModel
 
 RATE = 5.0
+#: How much of the end of the demo bag is replayed, s.
+TAIL_S = 15.0
 
 
 def _stamp(stamp: Any) -> float:
@@ -58,6 +63,29 @@ def _offline_forecast() -> tuple[float, np.ndarray]:
     return instant - first_pose, np.asarray(result.impact_point_m)
 
 
+def _tail_of_demo(directory: Path) -> Path:
+    """The demo bag's last ``TAIL_S`` seconds of messages, copied byte for byte into a new bag."""
+    out = directory / "demo_tail"
+    copied = 0
+    with open_bag(demo_flight_path()) as bag:
+        assert bag.end_ns is not None
+        begin_ns = bag.end_ns - int(TAIL_S * 1e9)
+        writer = create_bag(out)
+        try:
+            connections = {
+                name: add_topic(writer, name, info.msgtype, bag.typestore, info.offered_qos)
+                for name, info in bag.topics.items()
+            }
+            for message in bag.messages():
+                if message.log_time_ns >= begin_ns:
+                    writer.write(connections[message.topic], message.log_time_ns, message.data)
+                    copied += 1
+        finally:
+            writer.close()
+    assert copied > 0
+    return out
+
+
 def _stamped_record(probe: Any, seen: int) -> dict[str, Any]:
     """The newest 'ok' record of a stamped termination after the first ``seen`` records."""
 
@@ -73,13 +101,16 @@ def _impact(record: dict[str, Any]) -> np.ndarray:
 
 
 @pytest.mark.slow
-def test_two_replays_give_the_same_forecast_as_the_core_offline(probe: Any) -> None:
+def test_two_replays_give_the_same_forecast_as_the_core_offline(
+    probe: Any, tmp_path: Path
+) -> None:
+    tail = _tail_of_demo(tmp_path)
     probe.wait_connected()
     seen = max((r["seq"] for r in probe.records()), default=0)
-    replay_bag(demo_flight_path(), RATE)
+    replay_bag(tail, RATE)
     first = _stamped_record(probe, seen)
     seen = max(r["seq"] for r in probe.records())
-    replay_bag(demo_flight_path(), RATE)
+    replay_bag(tail, RATE)
     second = _stamped_record(probe, seen)
 
     # identical forecasts: the stamped instant picks the same interpolated state each time

@@ -433,7 +433,8 @@ def create_bag(
     storage: str = DEFAULT_STORAGE,
     metadata_version: int = DEFAULT_METADATA_VERSION,
 ) -> Writer:
-    """An opened rosbags Writer for a new bag directory (close it, or use it as a context).
+    """An opened rosbags Writer for a new bag directory: close it when done (it is open already,
+    so it is not a context manager: entering one would open it again).
 
     The storage file is ``<directory name>.mcap`` or ``.db3``.
 
