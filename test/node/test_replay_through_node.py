@@ -9,9 +9,8 @@ state at that instant.
 
 from __future__ import annotations
 
-from typing import Any
-
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -101,9 +100,7 @@ def _impact(record: dict[str, Any]) -> np.ndarray:
 
 
 @pytest.mark.slow
-def test_two_replays_give_the_same_forecast_as_the_core_offline(
-    probe: Any, tmp_path: Path
-) -> None:
+def test_two_replays_give_the_same_forecast_as_the_core_offline(probe: Any, tmp_path: Path) -> None:
     tail = _tail_of_demo(tmp_path)
     probe.wait_connected()
     seen = max((r["seq"] for r in probe.records()), default=0)

@@ -94,7 +94,36 @@ def _bisect_hermite(z0, z1, d0, d1, h, target, slope) -> float:
     return 0.5 * (lo + hi)
 
 
+@njit(cache=True, nogil=True)
+def hermite_samples(knots, state, derivative, times, values, slopes) -> None:
+    """The cubic Hermite spline through (knots, state, derivative) at ``times``, in place.
+
+    ``knots`` (n,) increasing; ``state`` and ``derivative`` (n, k); ``times`` (m,) within
+    [knots[0], knots[-1]], non-decreasing; ``values`` (m, k) get the spline's values and, when
+    ``slopes`` has m rows, ``slopes`` its time derivatives. A time on a knot takes the step that
+    starts there (the last knot, the last step's end).
+    """
+    last = knots.size - 2
+    j = 0
+    with_slopes = slopes.shape[0] == times.size
+    for i in range(times.size):
+        t = times[i]
+        while j < last and knots[j + 1] <= t:
+            j += 1
+        h = knots[j + 1] - knots[j]
+        theta = (t - knots[j]) / h
+        for c in range(state.shape[1]):
+            z0 = state[j, c]
+            z1 = state[j + 1, c]
+            d0 = derivative[j, c]
+            d1 = derivative[j + 1, c]
+            values[i, c] = _hermite(theta, z0, z1, d0, d1, h)
+            if with_slopes:
+                slopes[i, c] = _hermite_slope(theta, z0, z1, d0, d1, h)
+
+
 __all__ = [
+    "hermite_samples",
     "A21",
     "A31",
     "A32",

@@ -305,7 +305,9 @@ class Trajectory3D:
         vectors and heights it also converts: what the period of the fall needs (s, rad)."""
         if self.t_s.size < 2 or not max_interval_s > 0.0:
             return self.t_s, self.alpha_rad
-        fine_t, state, _ = hermite_resample(self.t_s, self.state, self.derivative, max_interval_s)
+        fine_t, state, _ = hermite_resample(
+            self.t_s, self.state, self.derivative, max_interval_s, with_derivative=False
+        )
         angles = np.empty((state.shape[0], 2))
         observe_path(
             np.ascontiguousarray(state),
@@ -326,6 +328,7 @@ class Trajectory3D:
         fine_t, state, rate = hermite_resample(
             self.t_s, self.state, self.derivative, max_interval_s
         )
+        assert rate is not None
         return Trajectory3D.from_states(
             fine_t,
             state,

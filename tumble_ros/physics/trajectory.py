@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .dormand_prince import hermite_samples
+
 
 def hermite_resample(
-    t_s: np.ndarray, state: np.ndarray, derivative: np.ndarray, max_interval_s: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t_s: np.ndarray,
+    state: np.ndarray,
+    derivative: np.ndarray,
+    max_interval_s: float,
+    with_derivative: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """A recorded fall at its step times plus enough points between them that no two
     consecutive samples are more than ``max_interval_s`` apart, on the cubic Hermite spline of
     the states and their derivatives (the integrator's own interpolant).
@@ -23,22 +28,38 @@ def hermite_resample(
         The model's state vectors at those times and their time derivatives.
     max_interval_s : float
         Largest interval between samples, s (> 0).
+    with_derivative : bool, optional
+        Also evaluate the spline's derivative (None in its place otherwise).
 
     Returns
     -------
     (fine_t, state, derivative)
         The sample times, s, and the spline's states and derivatives there.
     """
-    from scipy.interpolate import CubicHermiteSpline
-
-    pieces = [t_s[:1]]
-    for t0, t1 in zip(t_s[:-1], t_s[1:], strict=True):
-        count = max(1, int(math.ceil((t1 - t0) / max_interval_s)))
-        pieces.append(np.linspace(t0, t1, count + 1)[1:])
-    fine_t = np.concatenate(pieces)
-    keep = np.concatenate([[True], np.diff(t_s) > 0.0])  # a zero-length polish step
-    spline = CubicHermiteSpline(t_s[keep], state[keep], derivative[keep], axis=0)
-    return fine_t, spline(fine_t), spline.derivative()(fine_t)
+    t_s = np.asarray(t_s, dtype=np.float64)
+    # each step [t0, t1] in `count` equal parts, as np.linspace(t0, t1, count + 1)[1:]: the
+    # same arithmetic (k * step + t0), and each step's last sample exactly t1
+    spans = np.diff(t_s)
+    counts = np.maximum(1, np.ceil(spans / max_interval_s)).astype(np.int64)
+    step_of = np.repeat(np.arange(spans.size), counts)
+    ends = np.cumsum(counts)
+    k = np.arange(1, ends[-1] + 1 if ends.size else 1) - np.repeat(ends - counts, counts)
+    inner = k * (spans / counts)[step_of] + t_s[:-1][step_of]
+    inner[ends - 1] = t_s[1:]
+    fine_t = np.concatenate([t_s[:1], inner])
+    keep = np.concatenate([[True], spans > 0.0])  # a zero-length polish step
+    width = state.shape[1]
+    values = np.empty((fine_t.size, width))
+    slopes = np.empty((fine_t.size if with_derivative else 0, width))
+    hermite_samples(
+        np.ascontiguousarray(t_s[keep]),
+        np.ascontiguousarray(state[keep], dtype=np.float64),
+        np.ascontiguousarray(derivative[keep], dtype=np.float64),
+        fine_t,
+        values,
+        slopes,
+    )
+    return fine_t, values, slopes if with_derivative else None
 
 
 @dataclass(frozen=True)
@@ -68,6 +89,7 @@ class Trajectory:
         fine_t, state, rate = hermite_resample(
             self.t_s, self.state, self.derivative, max_interval_s
         )
+        assert rate is not None
         if self.model == "exact":
             gamma = np.unwrap(np.arctan2(state[:, 3], state[:, 2]))
             # anchor the unwrapped flight-path angle on the recorded alpha at release
