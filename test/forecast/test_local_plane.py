@@ -10,7 +10,7 @@ import pytest
 from geographiclib.geodesic import Geodesic
 
 from tumble_ros.forecast.geodesy import GeodeticOrigin, enu_to_geodetic
-from tumble_ros.forecast.local_plane import LocalPlane
+from tumble_ros.forecast.local_plane import LocalPlane, world_ground_ecef
 
 WGS84 = Geodesic.WGS84
 EARTH_RADIUS_M = 6371e3
@@ -81,3 +81,12 @@ def test_the_plane_pickles_and_refuses_bad_centres() -> None:
         LocalPlane(91.0, 0.0)
     with pytest.raises(ValueError, match="finite"):
         LocalPlane(float("nan"), 0.0)
+
+
+def test_a_world_row_that_is_not_finite_has_no_foot() -> None:
+    origin = GeodeticOrigin(5.2394, -52.7685, 0.0)
+    rows = np.array([[1e3, 2e3, 0.0], [np.inf, 0.0, 0.0], [0.0, 0.0, -np.inf], [0.0, np.nan, 1.0]])
+    feet = world_ground_ecef(rows, origin)
+    assert np.all(np.isfinite(feet[0]))
+    assert np.all(np.isnan(feet[1:]))
+    assert np.all(np.isnan(LocalPlane(5.0, -52.0).project_ecef(feet[1:])))

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from numba import njit
+from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
 from tumble_ros.forecast.area_features import ring_edges
@@ -83,6 +83,193 @@ def _edge_term(
 
 
 @njit(cache=True, nogil=True)
+def _class_windows(
+    x: np.ndarray, class_first: np.ndarray, reach: np.ndarray, area_bounds: np.ndarray
+) -> np.ndarray:
+    """Per class k and area j, the members [first, last) of class k (sorted by x) within the
+    kernel's reach of the area's bounding box along x, shape (K, J, 2)."""
+    classes = class_first.size - 1
+    areas = area_bounds.shape[0]
+    window = np.empty((classes, areas, 2), dtype=np.int64)
+    for k in range(classes):
+        members = x[class_first[k] : class_first[k + 1]]
+        for j in range(areas):
+            window[k, j, 0] = class_first[k] + np.searchsorted(
+                members, area_bounds[j, 0] - reach[k, 0]
+            )
+            window[k, j, 1] = class_first[k] + np.searchsorted(
+                members, area_bounds[j, 2] + reach[k, 0]
+            )
+    return window
+
+
+@njit(cache=True, nogil=True)
+def _lanes(cost: np.ndarray, lanes: int) -> tuple[np.ndarray, np.ndarray]:
+    """The areas dealt to ``lanes`` threads, the costliest first, each to the least loaded lane
+    (longest processing time first). Returns the areas lane by lane and each lane's first."""
+    order = np.argsort(-cost)
+    load = np.zeros(lanes)
+    lane_of = np.empty(cost.size, dtype=np.int64)
+    for i in range(order.size):
+        lane = np.argmin(load)
+        lane_of[order[i]] = lane
+        load[lane] += cost[order[i]]
+    by_lane = np.argsort(lane_of, kind="mergesort")
+    lane_first = np.searchsorted(lane_of[by_lane], np.arange(lanes + 1))
+    return by_lane, lane_first
+
+
+@njit(cache=True, nogil=True)
+def _area_sum(
+    j: int,
+    x: np.ndarray,
+    y: np.ndarray,
+    weight: np.ndarray,
+    window: np.ndarray,
+    whitening: np.ndarray,
+    reach: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    area_first_edge: np.ndarray,
+    area_bounds: np.ndarray,
+) -> float:
+    """`kernel_sums` of one area, class by class."""
+    e0 = area_first_edge[j]
+    edges = area_first_edge[j + 1] - e0
+    dwx = np.empty(edges)
+    dwy = np.empty(edges)
+    inverse_length = np.empty(edges)
+    length = np.empty(edges)
+    y_low = area_bounds[j, 1]
+    y_high = area_bounds[j, 3]
+    result = 0.0
+    for k in range(window.shape[0]):
+        first = window[k, j, 0]
+        last = window[k, j, 1]
+        if first >= last:
+            continue
+        w00 = whitening[k, 0]
+        w01 = whitening[k, 1]
+        w10 = whitening[k, 2]
+        w11 = whitening[k, 3]
+        rx = reach[k, 0]
+        ry = reach[k, 1]
+        for i in range(edges):  # the area's edges in this class's kernel coordinates
+            ex = edge_end[e0 + i, 0] - edge_start[e0 + i, 0]
+            ey = edge_end[e0 + i, 1] - edge_start[e0 + i, 1]
+            dwx[i] = w00 * ex + w01 * ey
+            dwy[i] = w10 * ex + w11 * ey
+            length[i] = math.sqrt(dwx[i] * dwx[i] + dwy[i] * dwy[i])
+            inverse_length[i] = 1.0 / length[i] if length[i] > 0.0 else 0.0
+        total = 0.0
+        for m in range(first, last):
+            xm = x[m]
+            ym = y[m]
+            if weight[m] == 0.0 or ym + ry <= y_low or ym - ry >= y_high:
+                continue
+            inside = False
+            mass = 0.0
+            for i in range(edges):
+                ax = edge_start[e0 + i, 0] - xm
+                ay = edge_start[e0 + i, 1] - ym
+                bx = edge_end[e0 + i, 0] - xm
+                by = edge_end[e0 + i, 1] - ym
+                if (ay > 0.0) != (by > 0.0) and 0.0 < ax - ay * (bx - ax) / (by - ay):
+                    inside = not inside  # even-odd rule, ray towards +x
+                if (
+                    (ax >= rx and bx >= rx)
+                    or (ax <= -rx and bx <= -rx)
+                    or (ay >= ry and by >= ry)
+                    or (ay <= -ry and by <= -ry)
+                    or length[i] == 0.0
+                ):
+                    continue  # the edge's box misses the kernel's: no share
+                mass += _edge_term(
+                    w00 * ax + w01 * ay,
+                    w10 * ax + w11 * ay,
+                    dwx[i],
+                    dwy[i],
+                    inverse_length[i],
+                    length[i],
+                )
+            if inside:
+                mass += 1.0
+            total += weight[m] * mass
+        result += total
+    return result
+
+
+@njit(cache=True, nogil=True)
+def _lane_sums(
+    lane: int,
+    by_lane: np.ndarray,
+    lane_first: np.ndarray,
+    sums: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    weight: np.ndarray,
+    window: np.ndarray,
+    whitening: np.ndarray,
+    reach: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    area_first_edge: np.ndarray,
+    area_bounds: np.ndarray,
+) -> None:
+    for i in range(lane_first[lane], lane_first[lane + 1]):
+        j = by_lane[i]
+        sums[j] = _area_sum(
+            j,
+            x,
+            y,
+            weight,
+            window,
+            whitening,
+            reach,
+            edge_start,
+            edge_end,
+            area_first_edge,
+            area_bounds,
+        )
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _lanes_in_parallel(
+    by_lane: np.ndarray,
+    lane_first: np.ndarray,
+    sums: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    weight: np.ndarray,
+    window: np.ndarray,
+    whitening: np.ndarray,
+    reach: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    area_first_edge: np.ndarray,
+    area_bounds: np.ndarray,
+) -> None:
+    """`_lane_sums` of every lane, one thread each (nothing else here: numba would run array
+    expressions of a parallel function in threads too)."""
+    for lane in prange(lane_first.size - 1):
+        _lane_sums(
+            lane,
+            by_lane,
+            lane_first,
+            sums,
+            x,
+            y,
+            weight,
+            window,
+            whitening,
+            reach,
+            edge_start,
+            edge_end,
+            area_first_edge,
+            area_bounds,
+        )
+
+
 def kernel_sums(
     x: np.ndarray,
     y: np.ndarray,
@@ -94,75 +281,46 @@ def kernel_sums(
     edge_end: np.ndarray,
     area_first_edge: np.ndarray,
     area_bounds: np.ndarray,
-) -> np.ndarray:
+    threads: int = 1,
+) -> FloatArray:
     """Per area, the sum over members of weight x (the member's kernel mass inside the area).
 
     Members (all landed) are grouped by class (class k holds members class_first[k] to
-    class_first[k + 1]) and sorted by x within a class: each area looks only at the members of a class
-    within that class's kernel reach of its bounding box along x. ``whitening`` (K, 4) maps
+    class_first[k + 1]) and sorted by x within a class: each area looks only at the members of a
+    class within that class's kernel reach of its bounding box along x. ``whitening`` (K, 4) maps
     plane offsets to kernel coordinates, ``reach`` (K, 2) is the kernel's half-widths along x
-    and y, m.
+    and y, m. With ``threads`` > 1 the areas are shared among that many of numba's threads
+    (`_lanes`, by their members in reach times their edges). Each area's sum is taken by one
+    thread in a fixed order (class by class, member by member), so the sums do not depend on
+    the number of threads.
     """
     areas = area_bounds.shape[0]
-    edges = edge_start.shape[0]
     sums = np.zeros(areas)
-    dwx = np.empty(edges)
-    dwy = np.empty(edges)
-    inverse_length = np.empty(edges)
-    length = np.empty(edges)
-    for k in range(class_first.size - 1):
-        w00 = whitening[k, 0]
-        w01 = whitening[k, 1]
-        w10 = whitening[k, 2]
-        w11 = whitening[k, 3]
-        rx = reach[k, 0]
-        ry = reach[k, 1]
-        for e in range(edges):  # the edges in this class's kernel coordinates
-            ex = edge_end[e, 0] - edge_start[e, 0]
-            ey = edge_end[e, 1] - edge_start[e, 1]
-            dwx[e] = w00 * ex + w01 * ey
-            dwy[e] = w10 * ex + w11 * ey
-            length[e] = math.sqrt(dwx[e] * dwx[e] + dwy[e] * dwy[e])
-            inverse_length[e] = 1.0 / length[e] if length[e] > 0.0 else 0.0
-        members = x[class_first[k] : class_first[k + 1]]
-        for j in range(areas):
-            first = class_first[k] + np.searchsorted(members, area_bounds[j, 0] - rx)
-            last = class_first[k] + np.searchsorted(members, area_bounds[j, 2] + rx)
-            total = 0.0
-            for m in range(first, last):
-                xm = x[m]
-                ym = y[m]
-                if weight[m] == 0.0 or ym + ry <= area_bounds[j, 1] or ym - ry >= area_bounds[j, 3]:
-                    continue
-                inside = False
-                mass = 0.0
-                for e in range(area_first_edge[j], area_first_edge[j + 1]):
-                    ax = edge_start[e, 0] - xm
-                    ay = edge_start[e, 1] - ym
-                    bx = edge_end[e, 0] - xm
-                    by = edge_end[e, 1] - ym
-                    if (ay > 0.0) != (by > 0.0) and 0.0 < ax - ay * (bx - ax) / (by - ay):
-                        inside = not inside  # even-odd rule, ray towards +x
-                    if (
-                        (ax >= rx and bx >= rx)
-                        or (ax <= -rx and bx <= -rx)
-                        or (ay >= ry and by >= ry)
-                        or (ay <= -ry and by <= -ry)
-                        or length[e] == 0.0
-                    ):
-                        continue  # the edge's box misses the kernel's: no share
-                    mass += _edge_term(
-                        w00 * ax + w01 * ay,
-                        w10 * ax + w11 * ay,
-                        dwx[e],
-                        dwy[e],
-                        inverse_length[e],
-                        length[e],
-                    )
-                if inside:
-                    mass += 1.0
-                total += weight[m] * mass
-            sums[j] += total
+    if areas == 0:
+        return sums
+    window = _class_windows(x, class_first, reach, area_bounds)
+    lanes = max(1, min(int(threads), areas))
+    cost = (window[:, :, 1] - window[:, :, 0]).sum(axis=0) * (np.diff(area_first_edge) + 4.0)
+    by_lane, lane_first = _lanes(cost, lanes)
+    arguments = (
+        by_lane,
+        lane_first,
+        sums,
+        x,
+        y,
+        weight,
+        window,
+        whitening,
+        reach,
+        edge_start,
+        edge_end,
+        area_first_edge,
+        area_bounds,
+    )
+    if lanes == 1:
+        _lane_sums(0, *arguments)
+    else:
+        _lanes_in_parallel(*arguments)
     return sums
 
 
@@ -229,11 +387,74 @@ class SmoothingKernels:
     @property
     def whitening(self) -> FloatArray:
         """Each class's map from plane offsets to kernel coordinates, flattened (K, 4)."""
-        out = np.empty((self.bandwidth.size, 4))
-        for k in range(self.bandwidth.size):
-            lower = np.linalg.cholesky(self.covariance_m2[k])
-            out[k] = (np.linalg.inv(lower) / self.bandwidth[k]).ravel()
-        return out
+        # L = [[a, 0], [b, c]] (Cholesky), L^-1 = [[1/a, 0], [-b / (a c), 1/c]]
+        cov = self.covariance_m2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            a = np.sqrt(cov[:, 0, 0])
+            b = cov[:, 1, 0] / a
+            c = np.sqrt(cov[:, 1, 1] - b * b)
+            out = np.column_stack([1.0 / a, np.zeros_like(a), -b / (a * c), 1.0 / c])
+        if not (np.all(np.isfinite(out)) and np.all(a > 0.0) and np.all(c > 0.0)):
+            np.linalg.cholesky(cov)  # raises LinAlgError: not positive definite
+            raise np.linalg.LinAlgError("covariance not positive definite")
+        return np.asarray(out / self.bandwidth[:, None])
+
+
+@njit(cache=True, nogil=True)
+def _stable_by_class(
+    order: np.ndarray, piece_class: np.ndarray, class_count: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``order`` regrouped by class, keeping its order within a class (a counting sort), and
+    where each class starts, shape (K + 1,)."""
+    class_first = np.zeros(class_count + 1, dtype=np.int64)
+    for i in range(piece_class.size):
+        class_first[piece_class[i] + 1] += 1
+    for k in range(class_count):
+        class_first[k + 1] += class_first[k]
+    fill = class_first[:-1].copy()
+    grouped = np.empty(order.size, dtype=np.int64)
+    for i in range(order.size):
+        k = piece_class[order[i]]
+        grouped[fill[k]] = order[i]
+        fill[k] += 1
+    return grouped, class_first
+
+
+def class_groups(
+    piece_class: ArrayLike, x: ArrayLike, class_count: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Members grouped by class: the order by class (stable: file order within a class), the
+    order by class then x (`kernel_sums`'s), and where each class starts in both, shape (K + 1,).
+    """
+    classes = np.ascontiguousarray(piece_class, dtype=np.int64)
+    by_class, class_first = _stable_by_class(
+        np.arange(classes.size, dtype=np.int64), classes, class_count
+    )
+    by_class_x, _ = _stable_by_class(
+        np.argsort(np.asarray(x, dtype=np.float64)).astype(np.int64), classes, class_count
+    )
+    return by_class, by_class_x, class_first
+
+
+def grouped_kernels(points_by_class: FloatArray, class_first: ArrayLike) -> SmoothingKernels:
+    """`smoothing_kernels` of landed points already grouped by class (file order within a
+    class), class k being rows class_first[k] to class_first[k + 1]."""
+    first = np.asarray(class_first, dtype=np.int64)
+    class_count = first.size - 1
+    pooled: FloatArray | None = None
+    covariance = np.empty((class_count, 2, 2))
+    bandwidth = np.empty(class_count)
+    for k in range(class_count):
+        count = int(first[k + 1] - first[k])
+        if count >= MIN_CLASS_MEMBERS:
+            covariance[k] = robust_scatter(points_by_class[first[k] : first[k + 1]])[1]
+        else:
+            if pooled is None:
+                # an even stride through the class-sorted points samples every class
+                pooled = robust_scatter(points_by_class)[1]
+            covariance[k] = pooled
+        bandwidth[k] = _BIWEIGHT_SCOTT_FACTOR * max(count, 1) ** (-1.0 / 6.0)
+    return SmoothingKernels(covariance, bandwidth)
 
 
 def smoothing_kernels(
@@ -252,22 +473,9 @@ def smoothing_kernels(
     """
     points = np.asarray(impacts_xy, dtype=np.float64).reshape(-1, 2)
     classes = np.asarray(piece_class, dtype=np.int64)
-    landed = np.all(np.isfinite(points), axis=1)
+    landed = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
     points, classes = points[landed], classes[landed]
-    order = np.argsort(classes, kind="stable")
-    points = points[order]
-    class_first = np.searchsorted(classes[order], np.arange(class_count + 1))
-    pooled: FloatArray | None = None
-    covariance = np.empty((class_count, 2, 2))
-    bandwidth = np.empty(class_count)
-    for k in range(class_count):
-        count = int(class_first[k + 1] - class_first[k])
-        if count >= MIN_CLASS_MEMBERS:
-            covariance[k] = robust_scatter(points[class_first[k] : class_first[k + 1]])[1]
-        else:
-            if pooled is None:
-                # an even stride through the class-sorted points samples every class
-                pooled = robust_scatter(points)[1]
-            covariance[k] = pooled
-        bandwidth[k] = _BIWEIGHT_SCOTT_FACTOR * max(count, 1) ** (-1.0 / 6.0)
-    return SmoothingKernels(covariance, bandwidth)
+    by_class, class_first = _stable_by_class(
+        np.arange(classes.size, dtype=np.int64), np.ascontiguousarray(classes), class_count
+    )
+    return grouped_kernels(points[by_class], class_first)

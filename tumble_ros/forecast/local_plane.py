@@ -73,17 +73,56 @@ def ground_ecef(longitude_deg: ArrayLike, latitude_deg: ArrayLike) -> FloatArray
 
 
 @njit(cache=True, nogil=True)
-def _feet(points_ecef: np.ndarray) -> np.ndarray:
-    """Each ECEF point moved down its ellipsoid normal by its height: its geodetic foot."""
-    out = np.empty_like(points_ecef)
-    for i in range(points_ecef.shape[0]):
-        x = points_ecef[i, 0]
-        y = points_ecef[i, 1]
-        z = points_ecef[i, 2]
+def _feet(points_enu: np.ndarray, origin: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """The geodetic feet (ECEF) of world points: each ENU point to ECEF (origin + ENU @ basis),
+    then down its ellipsoid normal by its height; a row with a coordinate not finite is NaN."""
+    out = np.empty_like(points_enu)
+    for i in range(points_enu.shape[0]):
+        e = points_enu[i, 0]
+        n = points_enu[i, 1]
+        u = points_enu[i, 2]
+        if not (math.isfinite(e) and math.isfinite(n) and math.isfinite(u)):
+            out[i, 0] = np.nan
+            out[i, 1] = np.nan
+            out[i, 2] = np.nan
+            continue
+        x = origin[0] + e * basis[0, 0] + n * basis[1, 0] + u * basis[2, 0]
+        y = origin[1] + e * basis[0, 1] + n * basis[1, 1] + u * basis[2, 1]
+        z = origin[2] + e * basis[0, 2] + n * basis[1, 2] + u * basis[2, 2]
         height, up_x, up_y, up_z = height_and_up(x, y, z)
         out[i, 0] = x - height * up_x
         out[i, 1] = y - height * up_y
         out[i, 2] = z - height * up_z
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _project(
+    points_ecef: np.ndarray,
+    centre: np.ndarray,
+    basis: np.ndarray,
+    inverse_m: float,
+    inverse_n: float,
+) -> np.ndarray:
+    """`LocalPlane.project_ecef`, point by point (NaN stays NaN)."""
+    out = np.empty((points_ecef.shape[0], 2))
+    for i in range(points_ecef.shape[0]):
+        dx = points_ecef[i, 0] - centre[0]
+        dy = points_ecef[i, 1] - centre[1]
+        dz = points_ecef[i, 2] - centre[2]
+        east = basis[0, 0] * dx + basis[0, 1] * dy + basis[0, 2] * dz
+        north = basis[1, 0] * dx + basis[1, 1] * dy + basis[1, 2] * dz
+        up = basis[2, 0] * dx + basis[2, 1] * dy + basis[2, 2] * dz
+        # sqrt rather than hypot: no overflow at Earth-scale coordinates
+        horizontal = math.sqrt(east * east + north * north)
+        scale = 1.0
+        if horizontal > 0.0:
+            # Euler: the normal section's curvature in the point's azimuth
+            cos2 = (north / horizontal) ** 2
+            radius = 1.0 / (cos2 * inverse_m + (1.0 - cos2) * inverse_n)
+            scale = radius * math.atan2(horizontal, radius + up) / horizontal
+        out[i, 0] = east * scale
+        out[i, 1] = north * scale
     return out
 
 
@@ -93,15 +132,16 @@ def world_ground_ecef(points_enu_m: ArrayLike, origin: GeodeticOrigin) -> FloatA
     Parameters
     ----------
     points_enu_m : array_like, shape (n, 3)
-        World positions, m; a NaN row stays NaN.
+        World positions, m; a row with a coordinate that is not finite comes out NaN.
     origin : GeodeticOrigin
         Geodetic position of the world frame's origin.
     """
     points = np.asarray(points_enu_m, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"world points must have shape (n, 3), got {points.shape}")
-    ecef = enu_to_ecef(points, origin.latitude_deg, origin.longitude_deg, origin.altitude_m)
-    return np.asarray(_feet(np.ascontiguousarray(ecef)))
+    basis = enu_basis(origin.latitude_deg, origin.longitude_deg)
+    centre = origin_ecef(origin.latitude_deg, origin.longitude_deg, origin.altitude_m)
+    return np.asarray(_feet(np.ascontiguousarray(points), centre, basis))
 
 
 @dataclass(frozen=True)
@@ -165,17 +205,10 @@ class LocalPlane:
 
     def project_ecef(self, ground_ecef_m: ArrayLike) -> FloatArray:
         """Plane coordinates (n, 2) of ground points given in ECEF (n, 3), m; NaN stays NaN."""
-        points = np.asarray(ground_ecef_m, dtype=np.float64).reshape(-1, 3)
-        local = (points - self._centre_ecef) @ self._basis.T
-        east, north, up = local[:, 0], local[:, 1], local[:, 2]
-        horizontal = np.hypot(east, north)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            # Euler: the normal section's curvature in the point's azimuth
-            cos2 = np.where(horizontal > 0.0, (north / horizontal) ** 2, 1.0)
-            radius = 1.0 / (cos2 * self._inverse_m + (1.0 - cos2) * self._inverse_n)
-            arc = radius * np.arctan2(horizontal, radius + up)
-            scale = np.where(horizontal > 0.0, arc / horizontal, 1.0)
-        return np.column_stack([east * scale, north * scale])
+        points = np.ascontiguousarray(np.asarray(ground_ecef_m, dtype=np.float64).reshape(-1, 3))
+        return np.asarray(
+            _project(points, self._centre_ecef, self._basis, self._inverse_m, self._inverse_n)
+        )
 
     def from_lonlat(self, longitude_deg: ArrayLike, latitude_deg: ArrayLike) -> FloatArray:
         """Plane coordinates (n, 2) of ground points given by longitude and latitude (deg)."""

@@ -34,7 +34,9 @@ from numpy.typing import ArrayLike
 
 from tumble_ros.forecast.biweight_kernels import (
     SmoothingKernels,
+    class_groups,
     edge_arrays,
+    grouped_kernels,
     kernel_mass,
     kernel_sums,
     smoothing_kernels,
@@ -72,6 +74,9 @@ __all__ = [
 
 #: Conditional expected casualties above which ``exceeds`` is set: 14 CFR 450.101(c).
 DEFAULT_LIMIT = 1e-2
+
+#: numba threads sharing the areas of `kernel_sums`.
+KERNEL_THREADS = 1
 
 
 def member_weights(piece_class: ArrayLike, catalogue: DebrisCatalogue) -> FloatArray:
@@ -135,31 +140,31 @@ def expected_casualties_in_plane(
         return np.zeros(areas_xy.size)
     if classes.min() < 0 or classes.max() >= len(catalogue.classes):
         raise ValueError("piece_class holds an index outside the catalogue")
-    if kernels is None:
-        kernels = smoothing_kernels(points, classes, len(catalogue.classes))
     area_m2 = shapely.area(areas_xy)
     density = np.where(area_m2 > 0.0, exposed_people / np.where(area_m2 > 0.0, area_m2, 1.0), 0.0)
     start, end, first_edge = edge_arrays(areas_xy)
     weights = member_weights(classes, catalogue)
-    # the landed members, by class, then by x within a class (one sort on a combined key)
-    landed = np.all(np.isfinite(points), axis=1) & (weights > 0.0)
+    landed = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
     points, classes, weights = points[landed], classes[landed], weights[landed]
     if points.shape[0] == 0:
         return np.zeros(areas_xy.size)
-    offset = points[:, 0] - points[:, 0].min()
-    order = np.argsort(classes * (2.0 * float(offset.max()) + 1.0) + offset)
-    class_first = np.searchsorted(classes[order], np.arange(len(catalogue.classes) + 1))
+    x = np.ascontiguousarray(points[:, 0])
+    by_class, by_class_x, class_first = class_groups(classes, x, len(catalogue.classes))
+    if kernels is None:
+        kernels = grouped_kernels(points[by_class], class_first)
+    # the landed members by class, then by x within a class (members of weight 0 add nothing)
     sums = kernel_sums(
-        np.ascontiguousarray(points[order, 0]),
-        np.ascontiguousarray(points[order, 1]),
-        weights[order],
-        class_first.astype(np.int64),
+        x[by_class_x],
+        np.ascontiguousarray(points[by_class_x, 1]),
+        weights[by_class_x],
+        class_first,
         kernels.whitening,
         np.ascontiguousarray(kernels.support_axes_m),
         start,
         end,
         first_edge,
         np.ascontiguousarray(shapely.bounds(areas_xy)),
+        threads=KERNEL_THREADS,
     )
     return np.asarray(density * sums, dtype=np.float64)
 
@@ -231,13 +236,13 @@ def casualty_expectation(
     RiskResult
     """
     points = np.asarray(impact_enu_m, dtype=np.float64).reshape(-1, 3)
-    landed = np.all(np.isfinite(points), axis=1)
+    # the geodetic feet; a member that did not land (a row not finite) is a NaN row
+    ground = world_ground_ecef(points, origin)
+    landed = np.isfinite(ground[:, 0])
     by_area: tuple[tuple[str, float], ...]
     if len(population) == 0 or not np.any(landed):
         by_area = tuple((area.name, 0.0) for area in population.areas)
     else:
-        ground = world_ground_ecef(np.where(landed[:, None], points, 0.0), origin)
-        ground[~landed] = np.nan
         feet = ground[landed]
         # the plane's centre need only be near the cloud: the median of an even stride of it
         plane = LocalPlane.about_ecef(np.median(feet[:: -(-feet.shape[0] // 1000)], axis=0))
