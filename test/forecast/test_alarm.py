@@ -203,3 +203,21 @@ def test_the_track_combined_with_a_refresh_is_the_alarm_of_both(enu_areas, kouro
     assert combine_alarm(evaluate_alarm(limits, kourou, track, settings), clear, 40.0).state == (
         "warning"
     )
+
+
+def test_the_track_crosses_into_a_multipolygon_area(enu_areas, kourou) -> None:
+    # the second polygon of a MultiPolygon keep-out area is the one ahead of the track
+    squares = [enu_areas.square(0.0, 40e3, 5e3), enu_areas.square(45e3, 0.0, 5e3)]
+    feature = {
+        "type": "Feature",
+        "properties": {"name": "two", "kind": KEEP_OUT},
+        "geometry": {
+            "type": "MultiPolygon",
+            "coordinates": [[enu_areas.ring(square)] for square in squares],
+        },
+    }
+    limits = limits_from_geojson(enu_areas.collection(feature), "test limits")
+    stamps = np.arange(0.0, 2.01, 0.5)
+    track = _track(stamps, np.column_stack([2000.0 * stamps, 0.0 * stamps]))
+    result = evaluate_alarm(limits, kourou, track, AlarmSettings())
+    assert result.times_to_violation_s[0] == pytest.approx(18.0, rel=0.01)

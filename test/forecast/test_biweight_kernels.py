@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from shapely.geometry import Polygon, box
+from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.polygon import orient
 
+from tumble_ros.forecast.area_features import ring_edges
 from tumble_ros.forecast.biweight_kernels import (
     SmoothingKernels,
     class_groups,
@@ -86,3 +87,17 @@ def test_kernel_sums_are_the_weighted_masses_whatever_the_threads() -> None:
     ]
     np.testing.assert_allclose(one, expected, rtol=1e-12)
     assert np.all(one > 0.0)
+
+
+def test_a_multipolygon_holds_the_mass_of_its_polygons() -> None:
+    # each part's edges count (shapely.get_rings alone gives none for a MultiPolygon)
+    near = orient(Polygon([(-0.5, -2.0), (2.0, -2.0), (2.0, 2.0), (-0.5, 2.0)]))
+    far = orient(box(-3.0, -0.2, -0.6, 0.3))
+    both = MultiPolygon([near, far])
+    covariance = np.array([[1.0, 0.2], [0.2, 0.6]])
+    centre = [0.1, 0.05]
+    parts = kernel_mass(near, centre, covariance, 1.2) + kernel_mass(far, centre, covariance, 1.2)
+    assert 0.1 < parts < 0.99
+    assert kernel_mass(both, centre, covariance, 1.2) == pytest.approx(parts, rel=1e-12)
+    start, _, area_index = ring_edges(np.array([near, both], dtype=object))
+    assert start.shape[0] == 4 + 8 and np.count_nonzero(area_index == 1) == 8

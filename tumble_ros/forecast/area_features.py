@@ -293,7 +293,7 @@ class GroundAreas:
 
 
 def ring_edges(geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every edge of every ring of an array of areas.
+    """Every edge of every ring of an array of areas (Polygons or MultiPolygons).
 
     Returns
     -------
@@ -303,7 +303,10 @@ def ring_edges(geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     area_index : numpy.ndarray, shape (E,)
         Which geometry each edge belongs to (sorted).
     """
-    rings, ring_area = shapely.get_rings(geometries, return_index=True)
+    # shapely.get_rings gives nothing for a MultiPolygon: its polygons first
+    parts, part_area = shapely.get_parts(geometries, return_index=True)
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    ring_area = part_area[ring_part]
     coordinates, coordinate_ring = shapely.get_coordinates(rings, return_index=True)
     same_ring = coordinate_ring[1:] == coordinate_ring[:-1]
     start = coordinates[:-1][same_ring]
