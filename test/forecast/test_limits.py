@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+import shapely
 from geographiclib.geodesic import Geodesic
 from shapely.geometry import Point, Polygon, box
 
@@ -231,6 +232,12 @@ def test_inscribed_radius_of_simple_shapes() -> None:
     assert inscribed_radius_m(box(0, 0, 10, 4)) == pytest.approx(2.0, rel=2e-3)
     assert inscribed_radius_m(Point(0, 0).buffer(7.0, 256)) == pytest.approx(7.0, rel=2e-3)
     assert inscribed_radius_m(Polygon()) == 0.0
+    # a sliver thinner than the tolerance (1e-5 of its size: 0.1 m) has its depth from
+    # negative buffers, within 2^-12 of the tolerance
+    assert inscribed_radius_m(box(0, 0, 1e4, 0.02)) == pytest.approx(0.01, abs=0.1 / 4096)
+    # a disk with a sliver tail: the disk's radius
+    tailed = shapely.union(Point(0, 0).buffer(50.0, 128), box(0, -1e-3, 5e3, 1e-3))
+    assert inscribed_radius_m(tailed) == pytest.approx(50.0, rel=5e-3)
 
 
 def test_limit_features_are_coloured_geojson(enu_areas, kourou) -> None:

@@ -36,7 +36,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 from shapely.geometry import MultiPolygon, Polygon
 
-from tumble_ros.forecast.area_features import ring_edges
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.limits import (
     CLEAR,
@@ -295,7 +294,7 @@ def crossing_times(limits: LimitsInPlane, fit: TrackFit, horizon_s: float) -> np
     count = len(limits.names)
     if count == 0:
         return np.zeros(0)
-    start, end, area_index = ring_edges(limits.geometries)
+    start, end, area_index = limits.edge_start, limits.edge_end, limits.edge_area
     zero = np.zeros(2)
     first = _first_crossings(
         start, end, area_index, count, fit.position_xy, fit.velocity_xy, zero, horizon_s

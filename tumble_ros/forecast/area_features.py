@@ -23,9 +23,12 @@ from typing import Any, TypeAlias
 
 import numpy as np
 import shapely
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
+from tumble_ros.arrays import FloatArray
 from tumble_ros.forecast.data_files import DataFileError, resolve_data_file
 from tumble_ros.forecast.local_plane import LocalPlane, ground_ecef
 
@@ -274,15 +277,31 @@ class GroundAreas:
         lonlat = shapely.get_coordinates(self.geometries_lonlat)
         self._vertex_ecef = ground_ecef(lonlat[:, 0], lonlat[:, 1])
         self._antimeridian = [crosses_antimeridian(g) for g in self.geometries_lonlat]
+        # the edges as pairs of vertices, the same in every plane (ring_edges' order)
+        self._edge_vertex, self._edge_area = _edge_vertices(self.geometries_lonlat)
 
     def __len__(self) -> int:
         return int(self.geometries_lonlat.size)
 
     def projected(self, plane: LocalPlane) -> np.ndarray:
         """The areas in a `LocalPlane` (x east, y north, m), as an object array of geometries."""
+        return self.projected_with_edges(plane)[0]
+
+    def projected_with_edges(
+        self, plane: LocalPlane
+    ) -> tuple[np.ndarray, FloatArray, FloatArray, NDArray[np.int64]]:
+        """The areas in a `LocalPlane` and their edges there (`ring_edges` of the areas)."""
         if len(self) == 0:
-            return np.empty(0, dtype=object)
+            empty = np.zeros((0, 2))
+            return np.empty(0, dtype=object), empty, empty, np.zeros(0, dtype=np.int64)
         xy = plane.project_ecef(self._vertex_ecef)
+        geometries = self._in_plane(xy)
+        if any(self._antimeridian):
+            start, end, edge_area = ring_edges(geometries)
+            return geometries, start, end, edge_area
+        return geometries, xy[self._edge_vertex], xy[self._edge_vertex + 1], self._edge_area
+
+    def _in_plane(self, xy: FloatArray) -> np.ndarray:
         geometries = shapely.transform(self.geometries_lonlat, lambda _: xy)
         for i, cut in enumerate(self._antimeridian):
             if cut:
@@ -290,6 +309,16 @@ class GroundAreas:
                 merged = _polygonal_part(shapely.union_all(shapely.get_parts(snapped)))
                 geometries[i] = geometries[i] if merged is None else _oriented(merged)
         return np.asarray(geometries, dtype=object)
+
+
+def _edge_vertices(geometries: np.ndarray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Each edge of the areas' rings as the index of its first vertex in
+    ``shapely.get_coordinates(geometries)`` (the second is the next one), and its area."""
+    parts, part_area = shapely.get_parts(geometries, return_index=True)
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    _, coordinate_ring = shapely.get_coordinates(rings, return_index=True)
+    first = np.flatnonzero(coordinate_ring[1:] == coordinate_ring[:-1])
+    return first.astype(np.int64), part_area[ring_part][coordinate_ring[first]].astype(np.int64)
 
 
 def ring_edges(geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -312,3 +341,189 @@ def ring_edges(geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     start = coordinates[:-1][same_ring]
     end = coordinates[1:][same_ring]
     return start, end, ring_area[coordinate_ring[:-1][same_ring]]
+
+
+@njit(cache=True, nogil=True)
+def _point_segment_distance(
+    px: float, py: float, ax: float, ay: float, bx: float, by: float
+) -> float:
+    """Distance from P to the segment AB (as GEOS's Distance::pointToSegment)."""
+    dx = bx - ax
+    dy = by - ay
+    length2 = dx * dx + dy * dy
+    if length2 == 0.0:
+        return math.hypot(px - ax, py - ay)
+    r = ((px - ax) * dx + (py - ay) * dy) / length2
+    if r <= 0.0:
+        return math.hypot(px - ax, py - ay)
+    if r >= 1.0:
+        return math.hypot(px - bx, py - by)
+    return abs((ay - py) * dx - (ax - px) * dy) / math.sqrt(length2)
+
+
+@njit(cache=True, nogil=True)
+def _segment_distance(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float
+) -> float:
+    """Distance between the segments AB and CD: 0 if they cross, else the least of the four
+    end points' distances to the other segment."""
+    o1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    o2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    o3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    o4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    if ((o1 > 0.0 and o2 < 0.0) or (o1 < 0.0 and o2 > 0.0)) and (
+        (o3 > 0.0 and o4 < 0.0) or (o3 < 0.0 and o4 > 0.0)
+    ):
+        return 0.0
+    return min(
+        _point_segment_distance(ax, ay, cx, cy, dx, dy),
+        _point_segment_distance(bx, by, cx, cy, dx, dy),
+        _point_segment_distance(cx, cy, ax, ay, bx, by),
+        _point_segment_distance(dx, dy, ax, ay, bx, by),
+    )
+
+
+@njit(cache=True, nogil=True)
+def _box_gap(
+    low_x: float,
+    low_y: float,
+    high_x: float,
+    high_y: float,
+    other_low_x: float,
+    other_low_y: float,
+    other_high_x: float,
+    other_high_y: float,
+) -> float:
+    """Distance between two axis-aligned boxes (0 if they meet): a lower bound of the distance
+    between anything inside them."""
+    gap_x = max(0.0, max(other_low_x - high_x, low_x - other_high_x))
+    gap_y = max(0.0, max(other_low_y - high_y, low_y - other_high_y))
+    return math.sqrt(gap_x * gap_x + gap_y * gap_y)
+
+
+@njit(cache=True, nogil=True)
+def _rings_distance(
+    start: np.ndarray,
+    end: np.ndarray,
+    bounds: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    first: int,
+    last: int,
+) -> float:
+    """Least distance between the edges (start, end) and the edges first to last of an area."""
+    best = np.inf
+    edges = last - first
+    lower = np.empty(edges)
+    nearest = 0
+    for i in range(edges):
+        e = first + i
+        lower[i] = _box_gap(
+            min(edge_start[e, 0], edge_end[e, 0]),
+            min(edge_start[e, 1], edge_end[e, 1]),
+            max(edge_start[e, 0], edge_end[e, 0]),
+            max(edge_start[e, 1], edge_end[e, 1]),
+            bounds[0],
+            bounds[1],
+            bounds[2],
+            bounds[3],
+        )
+        if lower[i] < lower[nearest]:
+            nearest = i
+    # the edge nearest the box first, for a small bound; then every edge that may beat it
+    for sweep in range(2):
+        for i in range(edges):
+            if (sweep == 0 and i != nearest) or (sweep == 1 and i == nearest):
+                continue
+            if lower[i] >= best:
+                continue
+            e = first + i
+            cx = edge_start[e, 0]
+            cy = edge_start[e, 1]
+            dx = edge_end[e, 0]
+            dy = edge_end[e, 1]
+            for f in range(start.shape[0]):
+                ax = start[f, 0]
+                ay = start[f, 1]
+                bx = end[f, 0]
+                by = end[f, 1]
+                if (
+                    _box_gap(
+                        min(ax, bx),
+                        min(ay, by),
+                        max(ax, bx),
+                        max(ay, by),
+                        min(cx, dx),
+                        min(cy, dy),
+                        max(cx, dx),
+                        max(cy, dy),
+                    )
+                    >= best
+                ):
+                    continue
+                best = min(best, _segment_distance(ax, ay, bx, by, cx, cy, dx, dy))
+    return best
+
+
+@njit(cache=True, nogil=True)
+def _rings_distances(
+    start: np.ndarray,
+    end: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    first_edge: np.ndarray,
+    areas: np.ndarray,
+) -> np.ndarray:
+    bounds = np.empty(4)
+    bounds[0] = min(start[:, 0].min(), end[:, 0].min())
+    bounds[1] = min(start[:, 1].min(), end[:, 1].min())
+    bounds[2] = max(start[:, 0].max(), end[:, 0].max())
+    bounds[3] = max(start[:, 1].max(), end[:, 1].max())
+    out = np.empty(areas.size)
+    for i in range(areas.size):
+        j = areas[i]
+        out[i] = _rings_distance(
+            start, end, bounds, edge_start, edge_end, first_edge[j], first_edge[j + 1]
+        )
+    return out
+
+
+def ring_distances(
+    start: np.ndarray,
+    end: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    first_edge: np.ndarray,
+    areas: ArrayLike,
+) -> FloatArray:
+    """Least distance between some edges and the edges (rings) of each of some areas, m.
+
+    Parameters
+    ----------
+    start, end : numpy.ndarray, shape (F, 2)
+        The edges' end points (`ring_edges` of one geometry; a point is an edge of no length),
+        F >= 1.
+    edge_start, edge_end : numpy.ndarray, shape (E, 2)
+        The areas' edges (`ring_edges`), area j's being first_edge[j] to first_edge[j + 1].
+    first_edge : numpy.ndarray, shape (J + 1,)
+    areas : array_like of int
+        Which areas.
+
+    Returns
+    -------
+    numpy.ndarray
+        Per area listed, the least distance between two edges (0 where edges cross or touch):
+        the distance between the two geometries' boundaries, as shapely's ``distance`` of the
+        two boundaries gives it. Exact: an edge is skipped only when its bounding box is no
+        nearer than the least distance found so far.
+    """
+    return np.asarray(
+        _rings_distances(
+            np.ascontiguousarray(start, dtype=np.float64),
+            np.ascontiguousarray(end, dtype=np.float64),
+            edge_start,
+            edge_end,
+            first_edge,
+            np.asarray(areas, dtype=np.int64).reshape(-1),
+        )
+    )

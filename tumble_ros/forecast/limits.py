@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike
-from shapely.geometry import MultiPolygon, Point, Polygon
+from shapely.geometry import MultiPolygon, Polygon
 from shapely.ops import polylabel
 
+from tumble_ros.forecast.area_features import ring_distances, ring_edges
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geodesy import ground_up_m as ground_up_m_of
 from tumble_ros.forecast.limit_areas import (
@@ -117,13 +118,22 @@ class LimitStatus:
 
 @dataclass(frozen=True)
 class LimitsInPlane:
-    """The areas of a `LimitSet` mapped into one `LocalPlane` (x east, y north, m)."""
+    """The areas of a `LimitSet` mapped into one `LocalPlane` (x east, y north, m).
+
+    ``edge_start``, ``edge_end`` and ``edge_area`` are the areas' edges
+    (`tumble_ros.forecast.area_features.ring_edges`), area j's being ``first_edge[j]`` to
+    ``first_edge[j + 1]``.
+    """
 
     plane: LocalPlane
     names: tuple[str, ...]
     kinds: tuple[LimitKind, ...]
     geometries: np.ndarray
     boundaries: np.ndarray
+    edge_start: np.ndarray
+    edge_end: np.ndarray
+    edge_area: np.ndarray
+    first_edge: np.ndarray
 
     @property
     def is_corridor(self) -> np.ndarray:
@@ -132,13 +142,17 @@ class LimitsInPlane:
 
 def limits_in_plane(limits: LimitSet, plane: LocalPlane) -> LimitsInPlane:
     """Map the areas into ``plane``."""
-    geometries = limits.ground.projected(plane)
+    geometries, start, end, edge_area = limits.ground.projected_with_edges(plane)
     return LimitsInPlane(
         plane=plane,
         names=tuple(area.name for area in limits.areas),
         kinds=tuple(area.kind for area in limits.areas),
         geometries=geometries,
         boundaries=np.asarray(shapely.boundary(geometries), dtype=object),
+        edge_start=np.ascontiguousarray(start),
+        edge_end=np.ascontiguousarray(end),
+        edge_area=edge_area,
+        first_edge=np.searchsorted(edge_area, np.arange(geometries.size + 1)).astype(np.int64),
     )
 
 
@@ -155,7 +169,10 @@ def inscribed_radius_m(geometry: Any) -> float:
         min_x, min_y, max_x, max_y = part.bounds
         size = float(np.hypot(max_x - min_x, max_y - min_y))
         tolerance = max(_DEPTH_RTOL * part.area / part.length, _DEPTH_SIZE_FRACTION * size)
-        if part.buffer(-tolerance).is_empty:
+        # a point inside, farther than the tolerance from the edge, shows the part is not
+        # thinner than the tolerance without the negative buffer
+        inside = part.representative_point()
+        if part.boundary.distance(inside) <= tolerance and part.buffer(-tolerance).is_empty:
             radius = max(radius, _thin_depth(part, tolerance))
             continue
         centre = polylabel(part, tolerance=tolerance)
@@ -190,6 +207,13 @@ def _footprint_part(footprint: Any) -> Polygon | MultiPolygon | None:
     return parts[0] if len(parts) == 1 else MultiPolygon(parts)
 
 
+def _to_edges(
+    limits: LimitsInPlane, start: np.ndarray, end: np.ndarray, areas: np.ndarray
+) -> np.ndarray:
+    """The distance from edges (start, end) to each listed area's edge, m."""
+    return ring_distances(start, end, limits.edge_start, limits.edge_end, limits.first_edge, areas)
+
+
 def check_limits(
     limits: LimitsInPlane,
     *,
@@ -216,7 +240,7 @@ def check_limits(
     count = len(limits.names)
     if count == 0:
         return []
-    geometries, boundaries = limits.geometries, limits.boundaries
+    geometries = limits.geometries
     corridor = limits.is_corridor
     # the deepest violation (-inf: none) and the smallest clearance (inf: nothing to clear)
     depth = np.full(count, -np.inf)
@@ -230,7 +254,8 @@ def check_limits(
         # clear of a keep-out area (disjoint) or inside a corridor: the distance to the edge
         clear = np.where(corridor, covered, ~footprint_intersects)
         if np.any(clear):
-            clearance[clear] = shapely.distance(area_polygon, boundaries[clear])
+            start, end, _ = ring_edges(np.array([area_polygon], dtype=object))
+            clearance[clear] = _to_edges(limits, start, end, np.flatnonzero(clear))
         for violated in np.flatnonzero(~clear):
             part = (
                 shapely.difference(area_polygon, geometries[violated])
@@ -248,7 +273,7 @@ def check_limits(
         is_inside = np.asarray(shapely.intersects_xy(geometries, point[0], point[1]))
         inside[label] = is_inside
         # inside or out, a point's distance to the area or to its edge is the one to the edge
-        to_edge = np.asarray(shapely.distance(Point(point), boundaries))
+        to_edge = _to_edges(limits, point[None, :], point[None, :], np.arange(count))
         wrong = is_inside != corridor  # inside a keep-out area, or outside a corridor
         depth = np.where(wrong, np.maximum(depth, to_edge), depth)
         clearance = np.where(wrong, clearance, np.minimum(clearance, to_edge))

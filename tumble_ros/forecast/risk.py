@@ -105,6 +105,7 @@ def expected_casualties_in_plane(
     piece_class: ArrayLike,
     catalogue: DebrisCatalogue,
     kernels: SmoothingKernels | None = None,
+    edges: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> FloatArray:
     """Ec of each population area, for impacts and areas in one plane.
 
@@ -122,6 +123,9 @@ def expected_casualties_in_plane(
         The pieces of the breakup.
     kernels : SmoothingKernels, optional
         Default: `smoothing_kernels` of these impacts.
+    edges : tuple of numpy.ndarray, optional
+        The areas' edges, (start, end, area index) as `tumble_ros.forecast.area_features.ring_edges`
+        gives them (default: theirs).
 
     Returns
     -------
@@ -142,7 +146,11 @@ def expected_casualties_in_plane(
         raise ValueError("piece_class holds an index outside the catalogue")
     area_m2 = shapely.area(areas_xy)
     density = np.where(area_m2 > 0.0, exposed_people / np.where(area_m2 > 0.0, area_m2, 1.0), 0.0)
-    start, end, first_edge = edge_arrays(areas_xy)
+    if edges is None:
+        start, end, first_edge = edge_arrays(areas_xy)
+    else:
+        start, end = np.ascontiguousarray(edges[0]), np.ascontiguousarray(edges[1])
+        first_edge = np.searchsorted(edges[2], np.arange(areas_xy.size + 1)).astype(np.int64)
     weights = member_weights(classes, catalogue)
     landed = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
     points, classes, weights = points[landed], classes[landed], weights[landed]
@@ -247,12 +255,14 @@ def casualty_expectation(
         # the plane's centre need only be near the cloud: the median of an even stride of it
         plane = LocalPlane.about_ecef(np.median(feet[:: -(-feet.shape[0] // 1000)], axis=0))
         impacts_xy = plane.project_ecef(ground)
+        areas_xy, start, end, edge_area = population.ground.projected_with_edges(plane)
         per_area = expected_casualties_in_plane(
-            population.ground.projected(plane),
+            areas_xy,
             population.exposed,
             impacts_xy,
             piece_class,
             catalogue,
+            edges=(start, end, edge_area),
         )
         by_area = tuple(
             (area.name, float(ec)) for area, ec in zip(population.areas, per_area, strict=True)
