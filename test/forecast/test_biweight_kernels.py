@@ -7,6 +7,7 @@ import pytest
 from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.polygon import orient
 
+from tumble_ros.forecast import biweight_kernels
 from tumble_ros.forecast.area_features import ring_edges
 from tumble_ros.forecast.biweight_kernels import (
     SmoothingKernels,
@@ -15,6 +16,7 @@ from tumble_ros.forecast.biweight_kernels import (
     kernel_mass,
     kernel_sums,
 )
+from tumble_ros.forecast.robust_scatter import class_scatters, robust_scatter
 
 
 def test_class_groups_are_a_stable_sort_by_class_and_a_sort_by_class_then_x() -> None:
@@ -26,6 +28,14 @@ def test_class_groups_are_a_stable_sort_by_class_and_a_sort_by_class_then_x() ->
     np.testing.assert_array_equal(by_class, np.argsort(classes, kind="stable"))
     np.testing.assert_array_equal(by_class_x, np.lexsort((x, classes)))
     np.testing.assert_array_equal(class_first, np.searchsorted(np.sort(classes), np.arange(7)))
+    keep = rng.random(2000) < 0.7
+    kept = np.flatnonzero(keep)
+    by_class, by_class_x, class_first = class_groups(classes, x, 6, keep)
+    np.testing.assert_array_equal(by_class, kept[np.argsort(classes[kept], kind="stable")])
+    np.testing.assert_array_equal(by_class_x, kept[np.lexsort((x[kept], classes[kept]))])
+    np.testing.assert_array_equal(
+        class_first, np.searchsorted(np.sort(classes[kept]), np.arange(7))
+    )
 
 
 def test_the_whitening_is_the_inverse_cholesky_factor_over_the_bandwidth() -> None:
@@ -43,7 +53,7 @@ def test_the_whitening_is_the_inverse_cholesky_factor_over_the_bandwidth() -> No
         _ = SmoothingKernels(np.array([[[1.0, 2.0], [2.0, 1.0]]]), np.ones(1)).whitening
 
 
-def test_kernel_sums_are_the_weighted_masses_whatever_the_threads() -> None:
+def test_kernel_sums_are_the_weighted_masses_whatever_the_threads(monkeypatch) -> None:
     # Two classes of kernels over three areas (one with a hole): each area's sum is the
     # weighted sum of kernel_mass, member by member, and the same bits with 1 or 2 threads.
     rng = np.random.default_rng(5)
@@ -77,7 +87,10 @@ def test_kernel_sums_are_the_weighted_masses_whatever_the_threads() -> None:
         np.ascontiguousarray(np.array([a.bounds for a in areas])),
     )
     one = kernel_sums(*arguments, threads=1)
-    np.testing.assert_array_equal(kernel_sums(*arguments, threads=2), one)
+    monkeypatch.setattr(biweight_kernels, "_THREADED_COST", 0.0)  # threads however small
+    monkeypatch.setattr(biweight_kernels, "_MAX_THREADS", 3)
+    for threads in (2, 3):
+        np.testing.assert_array_equal(kernel_sums(*arguments, threads=threads), one)
     expected = [
         sum(
             weights[m] * kernel_mass(area, points[m], covariance[classes[m]], bandwidth[classes[m]])
@@ -101,3 +114,15 @@ def test_a_multipolygon_holds_the_mass_of_its_polygons() -> None:
     assert kernel_mass(both, centre, covariance, 1.2) == pytest.approx(parts, rel=1e-12)
     start, _, area_index = ring_edges(np.array([near, both], dtype=object))
     assert start.shape[0] == 4 + 8 and np.count_nonzero(area_index == 1) == 8
+
+
+@pytest.mark.parametrize("counts", [[21, 8, 7, 49, 44, 638, 868, 8365], [0, 2, 0], [5, 30], [0, 0]])
+def test_class_scatters_are_robust_scatter_class_by_class(counts) -> None:
+    # a class with fewer than 20 members takes the scatter of all (the same bits as one call)
+    rng = np.random.default_rng(len(counts))
+    first = np.concatenate([[0], np.cumsum(counts)])
+    points = rng.normal(0.0, 1e3, (first[-1], 2)) * [2.0, 1.0]
+    got = class_scatters(points, first, 20)
+    for k, count in enumerate(counts):
+        rows = points[first[k] : first[k + 1]] if count >= 20 else points
+        np.testing.assert_array_equal(got[k], robust_scatter(rows)[1])

@@ -21,20 +21,31 @@ landed members. No ROS imports.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import shapely
-from numba import njit, prange
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from tumble_ros.forecast.area_features import ring_edges
 from tumble_ros.forecast.planar_state import FloatArray
-from tumble_ros.forecast.robust_scatter import robust_scatter
+from tumble_ros.forecast.robust_scatter import class_scatters
 
 #: A class with fewer landed members than this takes the pooled scatter of all landed members.
 MIN_CLASS_MEMBERS = 20
+
+# `kernel_sums`'s threads: at most the processors this process may use, and at most 4; one
+# below this much work (members in reach times edges, about 4 ns each), where handing a lane
+# to a helper thread (some 50 us) would cost more than it saves.
+_MAX_THREADS = max(1, min(4, len(os.sched_getaffinity(0))))
+_THREADED_COST = 1e5
+#: The threads `tumble_ros.forecast.risk` asks `kernel_sums` for.
+KERNEL_THREADS = _MAX_THREADS
+_HELPERS: tuple[int, ThreadPoolExecutor] | None = None
 
 # Canonical bandwidths delta = (R(K) / mu2(K)^2)^(1/6) of the 2-D Gaussian (R = 1/(4 pi),
 # mu2 = 1) and of the biweight of unit radius (R = 9/(5 pi), mu2 = 1/8); their ratio carries
@@ -233,41 +244,16 @@ def _lane_sums(
         )
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _lanes_in_parallel(
-    by_lane: np.ndarray,
-    lane_first: np.ndarray,
-    sums: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    weight: np.ndarray,
-    window: np.ndarray,
-    whitening: np.ndarray,
-    reach: np.ndarray,
-    edge_start: np.ndarray,
-    edge_end: np.ndarray,
-    area_first_edge: np.ndarray,
-    area_bounds: np.ndarray,
-) -> None:
-    """`_lane_sums` of every lane, one thread each (nothing else here: numba would run array
-    expressions of a parallel function in threads too)."""
-    for lane in prange(lane_first.size - 1):
-        _lane_sums(
-            lane,
-            by_lane,
-            lane_first,
-            sums,
-            x,
-            y,
-            weight,
-            window,
-            whitening,
-            reach,
-            edge_start,
-            edge_end,
-            area_first_edge,
-            area_bounds,
+def _helpers() -> ThreadPoolExecutor:
+    """The threads that take the lanes beyond the first (made anew in a forked child, which
+    has none of its parent's threads)."""
+    global _HELPERS
+    if _HELPERS is None or _HELPERS[0] != os.getpid():
+        _HELPERS = (
+            os.getpid(),
+            ThreadPoolExecutor(max_workers=_MAX_THREADS - 1, thread_name_prefix="kernel_sums"),
         )
+    return _HELPERS[1]
 
 
 def kernel_sums(
@@ -289,18 +275,21 @@ def kernel_sums(
     class_first[k + 1]) and sorted by x within a class: each area looks only at the members of a
     class within that class's kernel reach of its bounding box along x. ``whitening`` (K, 4) maps
     plane offsets to kernel coordinates, ``reach`` (K, 2) is the kernel's half-widths along x
-    and y, m. With ``threads`` > 1 the areas are shared among that many of numba's threads
-    (`_lanes`, by their members in reach times their edges). Each area's sum is taken by one
-    thread in a fixed order (class by class, member by member), so the sums do not depend on
-    the number of threads.
+    and y, m. With ``threads`` > 1 (at most `_MAX_THREADS`) and enough work the areas are
+    shared among that many threads (`_lanes`, by their members in reach times their edges):
+    the caller's and helpers, running the compiled sums without the GIL. Each area's sum is
+    taken by one thread in a fixed order (class by class, member by member), so the sums do not
+    depend on the number of threads.
     """
     areas = area_bounds.shape[0]
     sums = np.zeros(areas)
     if areas == 0:
         return sums
     window = _class_windows(x, class_first, reach, area_bounds)
-    lanes = max(1, min(int(threads), areas))
     cost = (window[:, :, 1] - window[:, :, 0]).sum(axis=0) * (np.diff(area_first_edge) + 4.0)
+    lanes = max(1, min(int(threads), areas, _MAX_THREADS))
+    if float(cost.sum()) < _THREADED_COST:
+        lanes = 1
     by_lane, lane_first = _lanes(cost, lanes)
     arguments = (
         by_lane,
@@ -319,8 +308,12 @@ def kernel_sums(
     )
     if lanes == 1:
         _lane_sums(0, *arguments)
-    else:
-        _lanes_in_parallel(*arguments)
+        return sums
+    # the compiled lanes release the GIL: the caller's thread takes the first, helpers the rest
+    pending = [_helpers().submit(_lane_sums, lane, *arguments) for lane in range(1, lanes)]
+    _lane_sums(0, *arguments)
+    for lane in pending:
+        lane.result()
     return sums
 
 
@@ -402,36 +395,45 @@ class SmoothingKernels:
 
 @njit(cache=True, nogil=True)
 def _stable_by_class(
-    order: np.ndarray, piece_class: np.ndarray, class_count: int
+    order: np.ndarray, piece_class: np.ndarray, class_count: int, keep: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``order`` regrouped by class, keeping its order within a class (a counting sort), and
-    where each class starts, shape (K + 1,)."""
+    """The members of ``order`` that ``keep`` says, regrouped by class in their order within a
+    class (a counting sort), and where each class starts, shape (K + 1,)."""
     class_first = np.zeros(class_count + 1, dtype=np.int64)
     for i in range(piece_class.size):
-        class_first[piece_class[i] + 1] += 1
+        if keep[i]:
+            class_first[piece_class[i] + 1] += 1
     for k in range(class_count):
         class_first[k + 1] += class_first[k]
     fill = class_first[:-1].copy()
-    grouped = np.empty(order.size, dtype=np.int64)
+    grouped = np.empty(class_first[-1], dtype=np.int64)
     for i in range(order.size):
-        k = piece_class[order[i]]
-        grouped[fill[k]] = order[i]
-        fill[k] += 1
+        member = order[i]
+        if keep[member]:
+            k = piece_class[member]
+            grouped[fill[k]] = member
+            fill[k] += 1
     return grouped, class_first
 
 
 def class_groups(
-    piece_class: ArrayLike, x: ArrayLike, class_count: int
+    piece_class: ArrayLike, x: ArrayLike, class_count: int, keep: ArrayLike | None = None
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Members grouped by class: the order by class (stable: file order within a class), the
-    order by class then x (`kernel_sums`'s), and where each class starts in both, shape (K + 1,).
+    order by class then x (`kernel_sums`'s), and where each class starts in both, shape (K + 1,);
+    only the members ``keep`` says (default: all).
     """
     classes = np.ascontiguousarray(piece_class, dtype=np.int64)
+    kept = (
+        np.ones(classes.size, dtype=np.bool_)
+        if keep is None
+        else np.ascontiguousarray(keep, dtype=np.bool_)
+    )
     by_class, class_first = _stable_by_class(
-        np.arange(classes.size, dtype=np.int64), classes, class_count
+        np.arange(classes.size, dtype=np.int64), classes, class_count, kept
     )
     by_class_x, _ = _stable_by_class(
-        np.argsort(np.asarray(x, dtype=np.float64)).astype(np.int64), classes, class_count
+        np.argsort(np.asarray(x, dtype=np.float64)).astype(np.int64), classes, class_count, kept
     )
     return by_class, by_class_x, class_first
 
@@ -440,20 +442,10 @@ def grouped_kernels(points_by_class: FloatArray, class_first: ArrayLike) -> Smoo
     """`smoothing_kernels` of landed points already grouped by class (file order within a
     class), class k being rows class_first[k] to class_first[k + 1]."""
     first = np.asarray(class_first, dtype=np.int64)
-    class_count = first.size - 1
-    pooled: FloatArray | None = None
-    covariance = np.empty((class_count, 2, 2))
-    bandwidth = np.empty(class_count)
-    for k in range(class_count):
-        count = int(first[k + 1] - first[k])
-        if count >= MIN_CLASS_MEMBERS:
-            covariance[k] = robust_scatter(points_by_class[first[k] : first[k + 1]])[1]
-        else:
-            if pooled is None:
-                # an even stride through the class-sorted points samples every class
-                pooled = robust_scatter(points_by_class)[1]
-            covariance[k] = pooled
-        bandwidth[k] = _BIWEIGHT_SCOTT_FACTOR * max(count, 1) ** (-1.0 / 6.0)
+    # a class with too few members takes the scatter of an even stride through all of them,
+    # which samples every class
+    covariance = class_scatters(points_by_class, first, MIN_CLASS_MEMBERS)
+    bandwidth = _BIWEIGHT_SCOTT_FACTOR * np.maximum(np.diff(first), 1) ** (-1.0 / 6.0)
     return SmoothingKernels(covariance, bandwidth)
 
 
@@ -474,8 +466,7 @@ def smoothing_kernels(
     points = np.asarray(impacts_xy, dtype=np.float64).reshape(-1, 2)
     classes = np.asarray(piece_class, dtype=np.int64)
     landed = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
-    points, classes = points[landed], classes[landed]
     by_class, class_first = _stable_by_class(
-        np.arange(classes.size, dtype=np.int64), np.ascontiguousarray(classes), class_count
+        np.arange(classes.size, dtype=np.int64), np.ascontiguousarray(classes), class_count, landed
     )
     return grouped_kernels(points[by_class], class_first)

@@ -27,6 +27,7 @@ the ground, taken in a `LocalPlane` centred on the forecast (within 1e-4 of the 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -278,25 +279,34 @@ def check_limits(
         depth = np.where(wrong, np.maximum(depth, to_edge), depth)
         clearance = np.where(wrong, clearance, np.minimum(clearance, to_edge))
 
-    nominal_inside, iip_inside = inside["nominal"], inside["iip"]
+    def flags(values: np.ndarray | None) -> list[bool | None]:
+        return [None] * count if values is None else [bool(v) for v in values.tolist()]
+
     statuses: list[LimitStatus] = []
-    for j in range(count):
+    for name, kind, deepest, nearest, nominal_in, iip_in, meets in zip(
+        limits.names,
+        limits.kinds,
+        depth.tolist(),
+        clearance.tolist(),
+        flags(inside["nominal"]),
+        flags(inside["iip"]),
+        flags(footprint_intersects),
+        strict=True,
+    ):
         margin: float | None
-        if depth[j] > -np.inf:
-            margin = -float(depth[j]) + 0.0  # + 0.0: no negative zero
-        elif clearance[j] < np.inf:
-            margin = float(clearance[j])
+        if deepest > -math.inf:
+            margin = -deepest + 0.0  # + 0.0: no negative zero
+        elif nearest < math.inf:
+            margin = nearest
         else:
             margin = None
         statuses.append(
             LimitStatus(
-                name=limits.names[j],
-                kind=limits.kinds[j],
-                nominal_inside=None if nominal_inside is None else bool(nominal_inside[j]),
-                iip_inside=None if iip_inside is None else bool(iip_inside[j]),
-                footprint_intersects=None
-                if footprint_intersects is None
-                else bool(footprint_intersects[j]),
+                name=name,
+                kind=kind,
+                nominal_inside=nominal_in,
+                iip_inside=iip_in,
+                footprint_intersects=meets,
                 violated=margin is not None and margin <= 0.0,
                 margin_m=margin,
             )

@@ -33,6 +33,7 @@ import shapely
 from numpy.typing import ArrayLike
 
 from tumble_ros.forecast.biweight_kernels import (
+    KERNEL_THREADS,
     SmoothingKernels,
     class_groups,
     edge_arrays,
@@ -74,9 +75,6 @@ __all__ = [
 
 #: Conditional expected casualties above which ``exceeds`` is set: 14 CFR 450.101(c).
 DEFAULT_LIMIT = 1e-2
-
-#: numba threads sharing the areas of `kernel_sums`.
-KERNEL_THREADS = 1
 
 
 def member_weights(piece_class: ArrayLike, catalogue: DebrisCatalogue) -> FloatArray:
@@ -152,15 +150,15 @@ def expected_casualties_in_plane(
         start, end = np.ascontiguousarray(edges[0]), np.ascontiguousarray(edges[1])
         first_edge = np.searchsorted(edges[2], np.arange(areas_xy.size + 1)).astype(np.int64)
     weights = member_weights(classes, catalogue)
-    landed = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
-    points, classes, weights = points[landed], classes[landed], weights[landed]
-    if points.shape[0] == 0:
-        return np.zeros(areas_xy.size)
     x = np.ascontiguousarray(points[:, 0])
-    by_class, by_class_x, class_first = class_groups(classes, x, len(catalogue.classes))
+    landed = np.isfinite(x) & np.isfinite(points[:, 1])
+    if not np.any(landed):
+        return np.zeros(areas_xy.size)
+    # the landed members by class (file order, and x order within a class)
+    by_class, by_class_x, class_first = class_groups(classes, x, len(catalogue.classes), landed)
     if kernels is None:
         kernels = grouped_kernels(points[by_class], class_first)
-    # the landed members by class, then by x within a class (members of weight 0 add nothing)
+    # members of weight 0 add nothing
     sums = kernel_sums(
         x[by_class_x],
         np.ascontiguousarray(points[by_class_x, 1]),
@@ -251,9 +249,9 @@ def casualty_expectation(
     if len(population) == 0 or not np.any(landed):
         by_area = tuple((area.name, 0.0) for area in population.areas)
     else:
-        feet = ground[landed]
+        feet = np.flatnonzero(landed)
         # the plane's centre need only be near the cloud: the median of an even stride of it
-        plane = LocalPlane.about_ecef(np.median(feet[:: -(-feet.shape[0] // 1000)], axis=0))
+        plane = LocalPlane.about_ecef(np.median(ground[feet[:: -(-feet.size // 1000)]], axis=0))
         impacts_xy = plane.project_ecef(ground)
         areas_xy, start, end, edge_area = population.ground.projected_with_edges(plane)
         per_area = expected_casualties_in_plane(

@@ -295,3 +295,63 @@ def robust_scatter(points_xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
         _REJECTION_CONSISTENCY,
     )
     return np.array([cx, cy]), np.array([[sxx, sxy], [sxy, syy]])
+
+
+@njit(cache=True, nogil=True)
+def _sample_scatter(x: np.ndarray, y: np.ndarray) -> tuple:
+    """`robust_scatter`'s covariance (sxx, sxy, syy) of finite points, compiled."""
+    n = x.size
+    floor = MIN_SCATTER_M * MIN_SCATTER_M
+    if n < 3:
+        return floor, 0.0, floor
+    step = -(-n // _SCATTER_SAMPLE) if n > _SCATTER_SAMPLE else 1
+    _, _, sxx, sxy, syy = _rejection_scatter(
+        np.ascontiguousarray(x[::step]),
+        np.ascontiguousarray(y[::step]),
+        _REJECTION_CUTOFF,
+        _REJECTION_CONSISTENCY,
+    )
+    return sxx, sxy, syy
+
+
+@njit(cache=True, nogil=True)
+def _class_scatters(
+    x: np.ndarray, y: np.ndarray, class_first: np.ndarray, min_members: int
+) -> np.ndarray:
+    classes = class_first.size - 1
+    out = np.empty((classes, 2, 2))
+    pooled = False
+    pxx = pxy = pyy = 0.0
+    for k in range(classes):
+        first = class_first[k]
+        last = class_first[k + 1]
+        if last - first >= min_members:
+            sxx, sxy, syy = _sample_scatter(x[first:last], y[first:last])
+        else:
+            if not pooled:
+                pxx, pxy, pyy = _sample_scatter(x, y)
+                pooled = True
+            sxx, sxy, syy = pxx, pxy, pyy
+        out[k, 0, 0] = sxx
+        out[k, 0, 1] = sxy
+        out[k, 1, 0] = sxy
+        out[k, 1, 1] = syy
+    return out
+
+
+def class_scatters(
+    points_by_class: ArrayLike, class_first: ArrayLike, min_members: int
+) -> FloatArray:
+    """`robust_scatter`'s covariance of each class of points grouped by class (class k being
+    rows class_first[k] to class_first[k + 1]), or of all the points for a class with fewer
+    than ``min_members`` (at least 3); shape (K, 2, 2), m^2. One compiled call for all classes.
+    """
+    points = np.asarray(points_by_class, dtype=np.float64).reshape(-1, 2)
+    return np.asarray(
+        _class_scatters(
+            np.ascontiguousarray(points[:, 0]),
+            np.ascontiguousarray(points[:, 1]),
+            np.asarray(class_first, dtype=np.int64),
+            max(int(min_members), 3),
+        )
+    )
