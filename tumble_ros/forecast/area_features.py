@@ -401,17 +401,23 @@ def _box_gap(
     return math.sqrt(gap_x * gap_x + gap_y * gap_y)
 
 
+# `ring_distances` looks at the edges it measures from in runs of this many, each run
+# skipped whole when its bounding box is no nearer than the least distance so far.
+_RUN = 8
+
+
 @njit(cache=True, nogil=True)
 def _rings_distance(
     start: np.ndarray,
     end: np.ndarray,
-    bounds: np.ndarray,
+    runs: np.ndarray,
     edge_start: np.ndarray,
     edge_end: np.ndarray,
     first: int,
     last: int,
 ) -> float:
-    """Least distance between the edges (start, end) and the edges first to last of an area."""
+    """Least distance between the edges (start, end), whose runs of `_RUN` have the bounding
+    boxes ``runs`` (the last row: all of them), and the edges first to last of an area."""
     best = np.inf
     edges = last - first
     lower = np.empty(edges)
@@ -423,10 +429,10 @@ def _rings_distance(
             min(edge_start[e, 1], edge_end[e, 1]),
             max(edge_start[e, 0], edge_end[e, 0]),
             max(edge_start[e, 1], edge_end[e, 1]),
-            bounds[0],
-            bounds[1],
-            bounds[2],
-            bounds[3],
+            runs[-1, 0],
+            runs[-1, 1],
+            runs[-1, 2],
+            runs[-1, 3],
         )
         if lower[i] < lower[nearest]:
             nearest = i
@@ -442,26 +448,45 @@ def _rings_distance(
             cy = edge_start[e, 1]
             dx = edge_end[e, 0]
             dy = edge_end[e, 1]
-            for f in range(start.shape[0]):
-                ax = start[f, 0]
-                ay = start[f, 1]
-                bx = end[f, 0]
-                by = end[f, 1]
+            low_x = min(cx, dx)
+            low_y = min(cy, dy)
+            high_x = max(cx, dx)
+            high_y = max(cy, dy)
+            for run in range(runs.shape[0] - 1):
                 if (
                     _box_gap(
-                        min(ax, bx),
-                        min(ay, by),
-                        max(ax, bx),
-                        max(ay, by),
-                        min(cx, dx),
-                        min(cy, dy),
-                        max(cx, dx),
-                        max(cy, dy),
+                        runs[run, 0],
+                        runs[run, 1],
+                        runs[run, 2],
+                        runs[run, 3],
+                        low_x,
+                        low_y,
+                        high_x,
+                        high_y,
                     )
                     >= best
                 ):
                     continue
-                best = min(best, _segment_distance(ax, ay, bx, by, cx, cy, dx, dy))
+                for f in range(run * _RUN, min((run + 1) * _RUN, start.shape[0])):
+                    ax = start[f, 0]
+                    ay = start[f, 1]
+                    bx = end[f, 0]
+                    by = end[f, 1]
+                    if (
+                        _box_gap(
+                            min(ax, bx),
+                            min(ay, by),
+                            max(ax, bx),
+                            max(ay, by),
+                            low_x,
+                            low_y,
+                            high_x,
+                            high_y,
+                        )
+                        >= best
+                    ):
+                        continue
+                    best = min(best, _segment_distance(ax, ay, bx, by, cx, cy, dx, dy))
     return best
 
 
@@ -474,16 +499,20 @@ def _rings_distances(
     first_edge: np.ndarray,
     areas: np.ndarray,
 ) -> np.ndarray:
-    bounds = np.empty(4)
-    bounds[0] = min(start[:, 0].min(), end[:, 0].min())
-    bounds[1] = min(start[:, 1].min(), end[:, 1].min())
-    bounds[2] = max(start[:, 0].max(), end[:, 0].max())
-    bounds[3] = max(start[:, 1].max(), end[:, 1].max())
+    count = -(-start.shape[0] // _RUN)
+    runs = np.empty((count + 1, 4))
+    for run in range(count + 1):
+        lo = run * _RUN if run < count else 0
+        hi = min(lo + _RUN, start.shape[0]) if run < count else start.shape[0]
+        runs[run, 0] = min(start[lo:hi, 0].min(), end[lo:hi, 0].min())
+        runs[run, 1] = min(start[lo:hi, 1].min(), end[lo:hi, 1].min())
+        runs[run, 2] = max(start[lo:hi, 0].max(), end[lo:hi, 0].max())
+        runs[run, 3] = max(start[lo:hi, 1].max(), end[lo:hi, 1].max())
     out = np.empty(areas.size)
     for i in range(areas.size):
         j = areas[i]
         out[i] = _rings_distance(
-            start, end, bounds, edge_start, edge_end, first_edge[j], first_edge[j + 1]
+            start, end, runs, edge_start, edge_end, first_edge[j], first_edge[j + 1]
         )
     return out
 

@@ -130,7 +130,6 @@ class LimitsInPlane:
     names: tuple[str, ...]
     kinds: tuple[LimitKind, ...]
     geometries: np.ndarray
-    boundaries: np.ndarray
     edge_start: np.ndarray
     edge_end: np.ndarray
     edge_area: np.ndarray
@@ -139,6 +138,11 @@ class LimitsInPlane:
     @property
     def is_corridor(self) -> np.ndarray:
         return np.array([kind == CORRIDOR for kind in self.kinds], dtype=bool)
+
+    @property
+    def boundaries(self) -> np.ndarray:
+        """The areas' boundaries (shapely geometries)."""
+        return np.asarray(shapely.boundary(self.geometries), dtype=object)
 
 
 def limits_in_plane(limits: LimitSet, plane: LocalPlane) -> LimitsInPlane:
@@ -149,7 +153,6 @@ def limits_in_plane(limits: LimitSet, plane: LocalPlane) -> LimitsInPlane:
         names=tuple(area.name for area in limits.areas),
         kinds=tuple(area.kind for area in limits.areas),
         geometries=geometries,
-        boundaries=np.asarray(shapely.boundary(geometries), dtype=object),
         edge_start=np.ascontiguousarray(start),
         edge_end=np.ascontiguousarray(end),
         edge_area=edge_area,
