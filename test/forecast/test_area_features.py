@@ -16,6 +16,14 @@ def _edges(geometries):
     return np.ascontiguousarray(start), np.ascontiguousarray(end), first
 
 
+def _counter_clockwise(area: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
+    """The area with its exteriors counter-clockwise, part by part (shapely 2.0's ``orient``
+    takes a Polygon only)."""
+    if isinstance(area, Polygon):
+        return shapely.geometry.polygon.orient(area)
+    return MultiPolygon([shapely.geometry.polygon.orient(part) for part in area.geoms])
+
+
 def test_the_edges_in_a_plane_are_those_of_the_projected_areas() -> None:
     # a polygon with a hole, a MultiPolygon and an area cut at the antimeridian
     holed = Polygon(
@@ -33,7 +41,7 @@ def test_the_edges_in_a_plane_are_those_of_the_projected_areas() -> None:
             LocalPlane(-17.0, 179.9),
         ),
     ):
-        ground = GroundAreas([shapely.geometry.polygon.orient(a) for a in areas])
+        ground = GroundAreas([_counter_clockwise(a) for a in areas])
         geometries, start, end, area = ground.projected_with_edges(plane)
         expected = ring_edges(geometries)
         np.testing.assert_array_equal(start, expected[0])

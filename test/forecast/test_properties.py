@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from tumble_ros.forecast.dispersions import Dispersions
@@ -283,9 +283,21 @@ def test_a_body_frame_twist_gives_the_world_frame_state(vehicle: VehicleState) -
 # -- the core -------------------------------------------------------------------------------------
 
 
+#: At rest on the ground at the origin: the height falls as t^2, a grazing crossing whose polish
+#: converges one bit per Newton step (found by hypothesis).
+AT_REST_ON_THE_GROUND = VehicleState(
+    stamp_s=1.0,
+    position_m=np.zeros(3),
+    velocity_m_s=np.zeros(3),
+    orientation_xyzw=np.array([0.0, 0.0, 0.0, 1.0]),
+    angular_velocity_rad_s=np.zeros(3),
+)
+
+
 @pytest.mark.parametrize("earth", ["round", "flat"])
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(vehicle=vehicle_states())
+@example(vehicle=AT_REST_ON_THE_GROUND)
 def test_any_state_gives_a_finite_impact_or_a_clear_reason(
     earth: str, vehicle: VehicleState
 ) -> None:

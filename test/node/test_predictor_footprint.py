@@ -344,7 +344,10 @@ def test_footprints_and_iips_come_at_the_rate_and_move_with_the_vehicle(
         return np.array(polygon.centroid.coords[0])
 
     moved = centroid(footprints[-1]) - centroid(footprints[0])
-    assert moved @ e > 0.9 * np.linalg.norm(moved) and moved @ e > 0.0
+    assert moved @ e > 0.9 * np.linalg.norm(moved) and moved @ e > 0.0, (
+        [centroid(item).round(1).tolist() for item in footprints],
+        [(d["properties"]["stamp_s"], d["properties"].get("area_m2")) for d in documents],
+    )
 
     # The markers hold the live picture: a closed outline and the IIP sphere.
     markers = probe.wait_for(

@@ -41,6 +41,9 @@ EXPONENT = 0.2 - 0.75 * BETA
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 IMPACT_TOLERANCE_M = 1e-7  # |Z - ground| after the impact polish
+#: Most Newton steps of the impact polish. It takes two or three; at a grazing crossing (a body
+#: released on the ground at rest: the height falls as t^2) Newton gains one bit per step.
+IMPACT_POLISH_STEPS = 40
 
 
 @njit(cache=True, nogil=True)
@@ -123,6 +126,7 @@ def hermite_samples(knots, state, derivative, times, values, slopes) -> None:
 
 
 __all__ = [
+    "IMPACT_POLISH_STEPS",
     "hermite_samples",
     "A21",
     "A31",

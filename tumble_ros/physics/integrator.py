@@ -54,6 +54,7 @@ from .dormand_prince import (
     E6,
     E7,
     EXPONENT,
+    IMPACT_POLISH_STEPS,
     IMPACT_TOLERANCE_M,
     MAX_FACTOR,
     MIN_FACTOR,
@@ -410,7 +411,7 @@ def integrate_member(y0, p, settings, model, root, wake, breaks, coef, out, reco
             h_hit = theta * h
             y_hit = y_new
             f_hit = f_new
-            for _ in range(8):
+            for _ in range(IMPACT_POLISH_STEPS):
                 code, y_try, f_try, _ = _dp_step(
                     model, root, t, y, h_hit, k1, p, settings, wake, breaks, coef
                 )

@@ -29,6 +29,7 @@ from .atmosphere import TOP_ALTITUDE_M, density_at
 from .dormand_prince import (
     BETA,
     EXPONENT,
+    IMPACT_POLISH_STEPS,
     IMPACT_TOLERANCE_M,
     MAX_FACTOR,
     MIN_FACTOR,
@@ -424,7 +425,7 @@ def integrate_release(
             y_hit = y_new
             f_hit = f_new
             place_hit = place_new
-            for _ in range(8):
+            for _ in range(IMPACT_POLISH_STEPS):
                 code, y_try, f_try, _, place_try = dp_step(
                     y, h_hit, k1, c, p, s, wake, breaks, coef, wind_h, wind_t, has_wind
                 )
