@@ -51,26 +51,9 @@ done
 if [ "${#failed[@]}" -gt 0 ]; then
     echo "== failed before pytest: ${failed[*]}" >&2
 fi
-# numba caches a compiled kernel per source file, and the installed package (which the node
-# tests start) is a second copy of the sources: its kernels would be compiled again when the
-# first of those tests starts the node (about 40 s). One command-line forecast of the installed
-# copy, in the background and niced while pytest starts, compiles them into the shared cache.
-warm_pid=""
-if command -v tumble-forecast >/dev/null 2>&1; then
-    config_dir="$PWD/config"
-    (cd / && exec nice -n 10 tumble-forecast --ensemble 300 --z0-m 60000 --speed-m-s 1500 \
-        --limits "$config_dir/synthetic_limits.geojson" \
-        --population "$config_dir/synthetic_population.geojson" --json) \
-        >/dev/null 2>&1 </dev/null &
-    warm_pid=$!
-fi
 echo "== pytest: python -m pytest ${pytest_args[*]}"
 pytest_status=0
 python -m pytest "${pytest_args[@]}" || pytest_status=$?
-if [ -n "$warm_pid" ]; then
-    kill "$warm_pid" 2>/dev/null || true
-    wait "$warm_pid" 2>/dev/null || true
-fi
 if [ "$pytest_status" -eq 5 ]; then
     echo "== pytest collected no tests: counted as a failure" >&2
 fi
