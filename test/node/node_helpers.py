@@ -334,10 +334,21 @@ STOP_TIMEOUT_S = 10.0
 
 def run_until_configure_fails(executable: Path, config: Path, log_path: Path) -> tuple[str, int]:
     """Start the predictor on ``config``; once it says configure failed (or exits, or the time
-    runs out) stop it with SIGINT. Returns its output and exit code."""
+    runs out) stop it with SIGINT. Returns its output and exit code.
+
+    Its audit file is its own, beside the log: runs at the same time would otherwise share the
+    default one, whose lock the first holds (and the others say so instead of their reason)."""
+    audit = log_path.with_name(log_path.stem + ".audit.jsonl")
     with log_path.open("wb") as log:
         process = subprocess.Popen(
-            [str(executable), "--ros-args", "--params-file", str(config)],
+            [
+                str(executable),
+                "--ros-args",
+                "--params-file",
+                str(config),
+                "-p",
+                f"audit.path:={audit}",
+            ],
             stdout=log,
             stderr=subprocess.STDOUT,
             env=dict(os.environ),
