@@ -6,13 +6,13 @@ import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Point, Polygon, box
 
-from tumble_ros.forecast.area_features import GroundAreas, ring_distances, ring_edges
+from tumble_ros.forecast.area_features import GroundAreas, first_edges, ring_distances, ring_edges
 from tumble_ros.forecast.local_plane import LocalPlane
 
 
 def _edges(geometries):
     start, end, area = ring_edges(np.asarray(geometries, dtype=object))
-    first = np.searchsorted(area, np.arange(len(geometries) + 1)).astype(np.int64)
+    first = first_edges(area, len(geometries))
     return np.ascontiguousarray(start), np.ascontiguousarray(end), first
 
 

@@ -239,6 +239,5 @@ def test_the_area_settles_from_10000_to_40000_members(alpha0_deg: float, catalog
     state = base_configuration(model, alpha0_deg)
     small, small_claim = mean_ensemble_area(model, state, 10_000, DRAWS, changes)
     large, large_claim = mean_ensemble_area(model, state, 40_000, DRAWS, changes)
-    print(f"area {small / 1e6:.3f} -> {large / 1e6:.3f} km^2: {100 * (large / small - 1):+.1f} %")
     assert small_claim >= 0.95 and large_claim >= 0.95
     assert abs(large / small - 1.0) < 0.10, (small / 1e6, large / 1e6)

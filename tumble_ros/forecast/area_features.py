@@ -311,14 +311,28 @@ class GroundAreas:
         return np.asarray(geometries, dtype=object)
 
 
+def _ring_vertices(geometries: np.ndarray) -> tuple[FloatArray, NDArray[np.int64], np.ndarray]:
+    """The vertices of the areas' rings (``shapely.get_coordinates`` of them), the index of each
+    edge's first vertex (the second is the next one) and each edge's area. A MultiPolygon's
+    polygons are taken part by part: ``shapely.get_rings`` gives nothing for a MultiPolygon."""
+    parts, part_area = shapely.get_parts(geometries, return_index=True)
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    coordinates, coordinate_ring = shapely.get_coordinates(rings, return_index=True)
+    first = np.flatnonzero(coordinate_ring[1:] == coordinate_ring[:-1]).astype(np.int64)
+    return coordinates, first, part_area[ring_part][coordinate_ring[first]]
+
+
 def _edge_vertices(geometries: np.ndarray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Each edge of the areas' rings as the index of its first vertex in
     ``shapely.get_coordinates(geometries)`` (the second is the next one), and its area."""
-    parts, part_area = shapely.get_parts(geometries, return_index=True)
-    rings, ring_part = shapely.get_rings(parts, return_index=True)
-    _, coordinate_ring = shapely.get_coordinates(rings, return_index=True)
-    first = np.flatnonzero(coordinate_ring[1:] == coordinate_ring[:-1])
-    return first.astype(np.int64), part_area[ring_part][coordinate_ring[first]].astype(np.int64)
+    _, first, area = _ring_vertices(geometries)
+    return first, area.astype(np.int64)
+
+
+def first_edges(area_index: ArrayLike, count: int) -> NDArray[np.int64]:
+    """Where each of ``count`` areas' edges start in edges sorted by area (``area_index``, as
+    `ring_edges` gives it): area j's are first_edges[j] to first_edges[j + 1], shape (count + 1,)."""
+    return np.searchsorted(np.asarray(area_index), np.arange(count + 1)).astype(np.int64)
 
 
 def ring_edges(geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -332,15 +346,8 @@ def ring_edges(geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     area_index : numpy.ndarray, shape (E,)
         Which geometry each edge belongs to (sorted).
     """
-    # shapely.get_rings gives nothing for a MultiPolygon: its polygons first
-    parts, part_area = shapely.get_parts(geometries, return_index=True)
-    rings, ring_part = shapely.get_rings(parts, return_index=True)
-    ring_area = part_area[ring_part]
-    coordinates, coordinate_ring = shapely.get_coordinates(rings, return_index=True)
-    same_ring = coordinate_ring[1:] == coordinate_ring[:-1]
-    start = coordinates[:-1][same_ring]
-    end = coordinates[1:][same_ring]
-    return start, end, ring_area[coordinate_ring[:-1][same_ring]]
+    coordinates, first, area = _ring_vertices(geometries)
+    return coordinates[first], coordinates[first + 1], area
 
 
 @njit(cache=True, nogil=True)

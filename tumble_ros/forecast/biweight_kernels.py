@@ -31,7 +31,7 @@ import shapely
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from tumble_ros.forecast.area_features import ring_edges
+from tumble_ros.forecast.area_features import first_edges, ring_edges
 from tumble_ros.forecast.planar_state import FloatArray
 from tumble_ros.forecast.robust_scatter import class_scatters
 
@@ -319,8 +319,11 @@ def kernel_sums(
 
 def edge_arrays(areas_xy: np.ndarray) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
     start, end, area_index = ring_edges(areas_xy)
-    first_edge = np.searchsorted(area_index, np.arange(areas_xy.size + 1)).astype(np.int64)
-    return np.ascontiguousarray(start), np.ascontiguousarray(end), first_edge
+    return (
+        np.ascontiguousarray(start),
+        np.ascontiguousarray(end),
+        first_edges(area_index, areas_xy.size),
+    )
 
 
 def kernel_mass(

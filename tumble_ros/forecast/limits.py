@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.ops import polylabel
 
-from tumble_ros.forecast.area_features import ring_distances, ring_edges
+from tumble_ros.forecast.area_features import first_edges, ring_distances, ring_edges
 from tumble_ros.forecast.geodesy import GeodeticOrigin
 from tumble_ros.forecast.geodesy import ground_up_m as ground_up_m_of
 from tumble_ros.forecast.limit_areas import (
@@ -156,7 +156,7 @@ def limits_in_plane(limits: LimitSet, plane: LocalPlane) -> LimitsInPlane:
         edge_start=np.ascontiguousarray(start),
         edge_end=np.ascontiguousarray(end),
         edge_area=edge_area,
-        first_edge=np.searchsorted(edge_area, np.arange(geometries.size + 1)).astype(np.int64),
+        first_edge=first_edges(edge_area, geometries.size),
     )
 
 

@@ -32,6 +32,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike
 
+from tumble_ros.forecast.area_features import first_edges
 from tumble_ros.forecast.biweight_kernels import (
     KERNEL_THREADS,
     SmoothingKernels,
@@ -148,7 +149,7 @@ def expected_casualties_in_plane(
         start, end, first_edge = edge_arrays(areas_xy)
     else:
         start, end = np.ascontiguousarray(edges[0]), np.ascontiguousarray(edges[1])
-        first_edge = np.searchsorted(edges[2], np.arange(areas_xy.size + 1)).astype(np.int64)
+        first_edge = first_edges(edges[2], areas_xy.size)
     weights = member_weights(classes, catalogue)
     x = np.ascontiguousarray(points[:, 0])
     landed = np.isfinite(x) & np.isfinite(points[:, 1])

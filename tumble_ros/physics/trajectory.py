@@ -43,7 +43,7 @@ def hermite_resample(
     counts = np.maximum(1, np.ceil(spans / max_interval_s)).astype(np.int64)
     step_of = np.repeat(np.arange(spans.size), counts)
     ends = np.cumsum(counts)
-    k = np.arange(1, ends[-1] + 1 if ends.size else 1) - np.repeat(ends - counts, counts)
+    k = np.arange(1, step_of.size + 1) - np.repeat(ends - counts, counts)
     inner = k * (spans / counts)[step_of] + t_s[:-1][step_of]
     inner[ends - 1] = t_s[1:]
     fine_t = np.concatenate([t_s[:1], inner])
