@@ -110,9 +110,9 @@ def stop_tool(
 
 @dataclass
 class Arrival:
-    monotonic_s: float
     wall_ns: int
     message: Any
+    sent_s: float  # when the publisher wrote the sample (DDS source timestamp), in seconds
 
 
 class Listener:
@@ -135,8 +135,9 @@ class Listener:
             self.executor.spin_once(timeout_sec=0.02)
 
     def subscribe(self, key: str, msg_type: type, topic: str, qos: QoSProfile) -> None:
-        def keep(message: Any) -> None:
-            arrival = Arrival(time.monotonic(), time.time_ns(), message)
+        def keep(message: Any, info: dict[str, int]) -> None:
+            sent_s = info["source_timestamp"] * 1e-9
+            arrival = Arrival(time.time_ns(), message, sent_s)
             with self._lock:
                 self.arrivals[key].append(arrival)
 
@@ -218,20 +219,22 @@ def test_replay_keeps_recorded_timing_and_shifts_stamps(flight: Path, listener: 
     # the reliable publisher matches a best-effort (sensor data) subscription too
     assert listener.count("pose_best_effort") >= 190
 
-    # Timing: poses recorded 0.1 s apart arrive 10 ms apart at --rate 10, the whole 20 s in 2 s.
-    # On a busy machine a process can stall for a few 100 ms (messages then come in a burst), so
+    # Timing: poses recorded 0.1 s apart are sent 10 ms apart at --rate 10, the whole 20 s in 2 s.
+    # The replay's pacing is read from each sample's DDS source timestamp (when the replay wrote
+    # it), so a stall of this test's own listener thread does not count against the tool. On a
+    # busy machine a process can still stall for a few 100 ms (messages then go in a burst), so
     # the rate is the median slope over 50-message spans (a wrong rate is off by 10%, we allow
     # 3%), and lateness is measured against the schedule that fits best (median offset): the
     # typical message is on time to 5 ms, 95% to 50 ms, none half a second late.
     poses = listener.arrivals["pose"]
-    arrival_s = [a.monotonic_s - poses[0].monotonic_s for a in poses]
+    arrival_s = [a.sent_s - poses[0].sent_s for a in poses]
     slopes = [(arrival_s[k + 50] - arrival_s[k]) / 50 for k in range(len(arrival_s) - 50)]
     assert statistics.median(slopes) == pytest.approx(0.010, rel=0.03)
     schedule_offset = statistics.median(t - 0.01 * k for k, t in enumerate(arrival_s))
     lateness = sorted(abs(t - 0.01 * k - schedule_offset) for k, t in enumerate(arrival_s))
     assert statistics.median(lateness) < 0.005
     assert lateness[int(0.95 * len(lateness))] < 0.05 and lateness[-1] < 0.5
-    termination_s = listener.arrivals["termination"][0].monotonic_s - poses[0].monotonic_s
+    termination_s = listener.arrivals["termination"][0].sent_s - poses[0].sent_s
     assert termination_s - schedule_offset == pytest.approx(1.5, abs=0.25)
 
     # Stamps: all moved by one offset (replay start - bag start), content otherwise as recorded.
