@@ -12,6 +12,12 @@ pytest imports this file before any test module, so the variables below are in
   lease).
 - ``NUMBA_THREADING_LAYER=omp`` unless set (the code needs a thread-safe layer), and
   ``NUMBA_CACHE_DIR`` under ``.cache/`` unless set.
+- ``PYTHONSAFEPATH=1``: a ``python -m tumble_ros.cli...`` that a test starts imports the same
+  copy of the package as the console scripts and the ``predictor`` executable (the colcon install
+  when the environment is sourced), not the source tree of its working directory.
+
+One copy of the package (test/package_copy.py): the install when it is on the path, checked
+against the sources, else the sources.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from package_copy import check_installed_copy, import_one_copy
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 FASTDDS_PROFILE_RESOURCE = "data/fastdds_localhost.xml"
@@ -80,7 +87,12 @@ def _apply_test_environment() -> None:
     os.environ.setdefault("ROS_LOG_DIR", str(REPO_ROOT / ".cache" / "ros_log"))
 
 
+import_one_copy(REPO_ROOT)
 _apply_test_environment()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    check_installed_copy(REPO_ROOT)
 
 
 def pytest_report_header(config: pytest.Config) -> str:

@@ -35,7 +35,6 @@ from tumble_ros.forecast.planar_state import body_axis, quaternion_to_matrix
 from tumble_ros.parameters import default_parameters
 from tumble_ros.physics.atmosphere import density
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 START_NS = 1_700_000_000 * 10**9
 TOPICS = [
     "/vehicle/pose",
@@ -481,9 +480,7 @@ def test_bundled_demo_flight_regenerates_byte_for_byte(tmp_path: Path) -> None:
     command = f"tumble-flightgen OUT/demo_ascent {' '.join(flightgen.DEMO_ASCENT_ARGS)}"
     assert command in (flightgen.__doc__ or "")
     out = tmp_path / flightgen.DEMO_ASCENT_NAME
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")])
-    )
+    env = dict(os.environ)
     result = subprocess.run(
         [sys.executable, "-m", "tumble_ros.cli.flightgen", str(out), *flightgen.DEMO_ASCENT_ARGS],
         capture_output=True,

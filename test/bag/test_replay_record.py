@@ -45,11 +45,8 @@ from std_msgs.msg import Empty, Header, String  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-TOOL_ENV = dict(
-    os.environ,
-    PYTHONPATH=os.pathsep.join(p for p in (str(REPO_ROOT), os.environ.get("PYTHONPATH")) if p),
-)
+#: The tools run on the session's one copy of the package (test/package_copy.py).
+TOOL_ENV = dict(os.environ)
 FLIGHT_TOPICS = [
     "/vehicle/pose",
     "/vehicle/twist",

@@ -22,8 +22,6 @@ import pytest
 
 from tumble_ros.cli.forecast import CSV_3D_COLUMNS, CSV_COLUMNS, json_safe, main
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-
 #: The keys of the --json object that the README promises for the fall's summary.
 README_JSON_KEYS = {
     "impact",
@@ -54,9 +52,8 @@ def command() -> list[str]:
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    # The session's one copy of the package (test/package_copy.py: never a stale install).
     env = dict(os.environ)
-    # The source tree first, so that a stale colcon install does not hide what is tested.
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
     return subprocess.run(
         [*command(), *args], capture_output=True, text=True, env=env, timeout=300, check=False
     )
@@ -153,7 +150,6 @@ IMPORT_PROBE = textwrap.dedent(
 def test_import_loads_no_ros_and_matplotlib_only_for_plot(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
     result = subprocess.run(
         [sys.executable, "-c", IMPORT_PROBE, str(tmp_path / "probe.png")],
         capture_output=True,

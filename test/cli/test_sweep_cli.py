@@ -22,15 +22,12 @@ from tumble_ros.cli import forecast as forecast_cli
 from tumble_ros.cli.sweep import column_groups, main
 from tumble_ros.report.sweep_tables import CSV_FIELDS, MARKDOWN_FIELDS, ColumnGroup
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _environment() -> dict[str, str]:
-    env = dict(os.environ)
-    # The source tree first, so that a stale colcon install does not hide what is tested.
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
-    return env
+    # The session's one copy of the package (test/package_copy.py: never a stale install).
+    return dict(os.environ)
 
 
 def single_forecast(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:

@@ -22,7 +22,6 @@ from tumble_ros.parameters import default_parameters
 from tumble_ros.physics.fall import BASE_CONFIGURATION, FallForecast, FallModel, Trajectory
 from tumble_ros.report import format_summary, one_line_summary
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -273,7 +272,6 @@ def test_report_package_imports_no_matplotlib_or_ros() -> None:
         "or n.startswith('rclpy') or n.endswith('_msgs'))))"
     )
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO_ROOT), env.get("PYTHONPATH")]))
     result = subprocess.run(
         [sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120
     )
