@@ -158,9 +158,19 @@ def test_a_termination_reaches_the_console(
 
 
 def test_a_client_that_connects_after_the_termination_still_gets_it(
-    probe: Any, vehicle: Climb
+    probe: Any, vehicle: Climb, client: FoxgloveClient
 ) -> None:
     record = _terminate(probe)
+    # The record reaches the probe over DDS and the console by its own way: once the client
+    # connected from the start has this termination's forecast, the console has sent it, and
+    # what a client connecting now gets is what the console kept for late joiners.
+    client.wait_for(
+        lambda: any(
+            json.loads(r.payload)["seq"] == record["seq"]
+            for r in client.received(schemas.FORECAST_TOPIC)
+        ),
+        WAIT_S,
+    )
     late = connect(PORT)
     try:
         fix = decoded(late, schemas.NOMINAL_IMPACT_TOPIC)
