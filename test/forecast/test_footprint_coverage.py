@@ -218,15 +218,20 @@ BREAKUP_SETTLES_SLOWER = pytest.mark.xfail(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("alpha0_deg", [85.0, 5.0], ids=["configuration 1", "configuration 2"])
 @pytest.mark.parametrize(
-    "catalogue",
+    ("catalogue", "alpha0_deg"),
     [
-        pytest.param("debris_catalogue.csv", marks=BREAKUP_SETTLES_SLOWER, id="breakup"),
-        pytest.param("", id="intact vehicle"),
+        pytest.param("", 85.0, id="intact vehicle-configuration 1"),
+        pytest.param("", 5.0, id="intact vehicle-configuration 2"),
+        # The breakup catalogue in one configuration: its 8 draws of 40,000 members are the
+        # suite's slowest test (45 s), and both configurations miss the bound alike (-12.0 %
+        # and -13.2 % with 8 draws).
+        pytest.param(
+            "debris_catalogue.csv", 85.0, marks=BREAKUP_SETTLES_SLOWER, id="breakup-configuration 1"
+        ),
     ],
 )
-def test_the_area_settles_from_10000_to_40000_members(alpha0_deg: float, catalogue: str) -> None:
+def test_the_area_settles_from_10000_to_40000_members(catalogue: str, alpha0_deg: float) -> None:
     # 10 %: the bound asked of the footprint. Both sizes claim (0.997, 0.95), so they are
     # comparable; the smaller is more cautious by the claim itself: its rank leaves out 8 of
     # 5000 calibration rows (0.16 %), the larger 47 of 20000 (0.235 %). One draw scatters by
