@@ -12,7 +12,7 @@ pytest imports this file before any test module, so the variables below are in
   lease).
 - ``NUMBA_THREADING_LAYER=omp`` unless set (the code needs a thread-safe layer), and
   ``NUMBA_CACHE_DIR`` under ``.cache/`` unless set.
-- ``PYTHONSAFEPATH=1``: a ``python -m tumble_ros.cli...`` that a test starts imports the same
+- ``PYTHONSAFEPATH=1`` when an install is on the path: a ``python -m tumble_ros.cli...`` that a test starts imports the same
   copy of the package as the console scripts and the ``predictor`` executable (the colcon install
   when the environment is sourced), not the source tree of its working directory.
 

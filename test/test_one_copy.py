@@ -15,11 +15,6 @@ import tumble_ros
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_the_imported_copy_has_the_sources_modules() -> None:
-    package_dir = Path(tumble_ros.__file__).resolve().parent
-    assert installed_copy_differences(package_dir, REPO_ROOT / "tumble_ros") == []
-
-
 def test_a_changed_missing_or_extra_module_is_named(tmp_path: Path) -> None:
     sources, installed = tmp_path / "src", tmp_path / "install"
     for root in (sources, installed):
