@@ -240,3 +240,22 @@ def test_the_dynamic_check_sees_ros() -> None:
     # The node does load rclpy: the check above would see a ROS import if there were one.
     loaded = _loaded_after_importing(["tumble_ros.node.qos"])
     assert "rclpy" in loaded
+
+
+# scipy's subpackages that take a quarter to half a second each to import, and that the node's
+# start with the default parameters does not use (the aero table's splines, the GNSS source's
+# rotations): they are imported where they are used, so that each predictor (and its footprint
+# worker) starts without them.
+SLOW_SCIPY = ("scipy.stats", "scipy.interpolate", "scipy.spatial", "scipy.ndimage")
+NODE_START = [
+    "tumble_ros.node.predictor_node",
+    "tumble_ros.node.executor",
+    "tumble_ros.node.footprint_process",
+]
+
+
+def test_the_node_starts_without_scipys_slow_subpackages() -> None:
+    loaded = _loaded_after_importing(NODE_START)
+    assert [name for name in loaded if name in SLOW_SCIPY] == []
+    # The check sees one where it is used.
+    assert "scipy.spatial" in _loaded_after_importing(["tumble_ros.forecast.gnss_converter"])

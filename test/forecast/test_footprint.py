@@ -82,11 +82,23 @@ def test_polygon_holds_the_calibration_rows_of_its_rank(
 
 def test_the_rank_is_the_smallest_that_gives_the_confidence() -> None:
     # Closed forms: the region of rank k holds at least p with probability
-    # P(Binomial(n2, p) <= k - 1); rank n2 gives 1 - p**n2 (Wilks). 1e-12: binom.cdf round-off.
-    for n2, p, c in [(1000, 0.997, 0.95), (500, 0.9, 0.95), (5000, 0.997, 0.95), (40, 0.5, 0.9)]:
+    # P(Binomial(n2, p) <= k - 1); rank n2 gives 1 - p**n2 (Wilks). The code's binomial is
+    # scipy.special.bdtr, the reference scipy.stats.binom (another incomplete beta function):
+    # 1e-10 covers the two's round-off at 40000 rows.
+    cases = [(1000, 0.997, 0.95), (500, 0.9, 0.95), (5000, 0.997, 0.95), (40, 0.5, 0.9)]
+    cases += [
+        (n2, p, c)
+        for n2 in (7, 998, 1997, 20000, 40000)
+        for p in (0.9, 0.997)
+        for c in (0.6, 0.95, 0.99)
+    ]
+    for n2, p, c in cases:
         k = threshold_rank(n2, p, c)
-        assert rank_confidence(n2, k, p) >= c > rank_confidence(n2, k - 1, p)
-        assert rank_confidence(n2, k, p) == pytest.approx(stats.binom.cdf(k - 1, n2, p), abs=1e-12)
+        assert rank_confidence(n2, k, p) == pytest.approx(stats.binom.cdf(k - 1, n2, p), abs=1e-10)
+        if k < n2 or rank_confidence(n2, k, p) >= c:
+            assert rank_confidence(n2, k, p) >= c > rank_confidence(n2, k - 1, p)
+        else:  # too few rows for the claim: all kept
+            assert k == n2 and stats.binom.cdf(n2 - 1, n2, p) < c
     assert rank_confidence(1000, 1000, 0.997) == pytest.approx(1.0 - 0.997**1000, abs=1e-12)
     # Too few rows: every one kept, and what that claims.
     assert threshold_rank(500, 0.997, 0.95) == 500
@@ -496,3 +508,17 @@ def test_a_backward_jump_beyond_the_window_resets_the_union() -> None:
     assert union is not None and union.covers(square(0.0, 500.0))
     with pytest.raises(ValueError):
         rolling.advance(math.nan)
+
+
+def test_the_outline_cells_are_scipys_binary_erosion() -> None:
+    # score_region erodes the region's cells itself (scipy.ndimage is slow to import); the
+    # reference is ndimage's default erosion, which treats outside the grid as empty.
+    from scipy import ndimage
+
+    from tumble_ros.forecast.score_region import _eroded
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        shape = tuple(rng.integers(1, 25, size=2))
+        cells = rng.random(shape) < rng.uniform(0.2, 0.95)
+        np.testing.assert_array_equal(_eroded(cells), ndimage.binary_erosion(cells))

@@ -5,14 +5,13 @@ fraction of the distribution distributed as Beta(k, n2 + 1 - k) (or larger, with
 holds at least p with probability P(Binomial(n2, p) <= k - 1). `threshold_rank` is the smallest
 k at which that is >= c (else n2), `rank_confidence` the probability of a given k, and
 `calibration_members_needed` the fewest rows that can claim (p, c) at all (Wilks 1941).
-docs/footprint.md gives the argument. No ROS imports.
+docs/footprint.md gives the argument. No ROS imports. scipy.special is imported where it is
+used, not with the module: it takes a quarter of a second, which the node's start need not pay.
 """
 
 from __future__ import annotations
 
 import math
-
-from scipy import stats
 
 
 def calibration_members_needed(containment: float, confidence: float) -> int:
@@ -72,13 +71,16 @@ def threshold_rank(calibration_count: int, containment: float, confidence: float
         return 0
     if containment >= 1.0:
         return n2
-    # The smallest m = k - 1 with P(Binomial(n2, p) <= m) >= c is the binomial quantile;
-    # checked against the distribution function itself, so that round-off in the quantile
-    # never moves it by one.
-    m = int(stats.binom.ppf(confidence, n2, containment))
-    while m > 0 and stats.binom.cdf(m - 1, n2, containment) >= confidence:
+    # The smallest m = k - 1 with P(Binomial(n2, p) <= m) >= c is the binomial quantile. The
+    # normal approximation only starts the search; the walk checks each step against the
+    # distribution function itself (scipy.special.bdtr), so the result is exact.
+    from scipy.special import ndtri  # imported here: module docstring
+
+    spread = math.sqrt(n2 * containment * (1.0 - containment))
+    m = min(max(int(n2 * containment + float(ndtri(confidence)) * spread), 0), n2)
+    while m > 0 and _binomial_cdf(m - 1, n2, containment) >= confidence:
         m -= 1
-    while m < n2 and stats.binom.cdf(m, n2, containment) < confidence:
+    while m < n2 and _binomial_cdf(m, n2, containment) < confidence:
         m += 1
     return min(m + 1, n2)
 
@@ -90,7 +92,16 @@ def rank_confidence(calibration_count: int, rank: int, containment: float) -> fl
     """
     if rank <= 0 or containment >= 1.0:
         return 0.0
-    return float(stats.binom.cdf(rank - 1, int(calibration_count), containment))
+    return _binomial_cdf(rank - 1, int(calibration_count), containment)
+
+
+def _binomial_cdf(k: int, n: int, p: float) -> float:
+    """P(Binomial(n, p) <= k): scipy.special.bdtr, the regularised incomplete beta function."""
+    from scipy.special import bdtr  # imported here: module docstring
+
+    if k >= n:
+        return 1.0
+    return float(bdtr(k, n, p))
 
 
 def claim_warnings(

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from scipy import ndimage
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
@@ -27,6 +26,19 @@ from tumble_ros.forecast.planar_state import FloatArray
 _CORNER_PAD = 1e-6
 # The ellipse of a Mahalanobis threshold is drawn as a polygon of this many sides about it.
 _ELLIPSE_SIDES = 64
+
+
+def _eroded(cells: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The cells whose four edge neighbours are all cells (outside the grid counts as none):
+    a binary erosion by the plus-shaped element, as scipy.ndimage's default."""
+    padded = np.pad(cells, 1, constant_values=False)
+    return (
+        padded[1:-1, 1:-1]
+        & padded[:-2, 1:-1]
+        & padded[2:, 1:-1]
+        & padded[1:-1, :-2]
+        & padded[1:-1, 2:]
+    )
 
 
 def _cell_corners(rows: NDArray[np.intp], columns: NDArray[np.intp], pad: float) -> FloatArray:
@@ -77,7 +89,7 @@ class ScoreRegion:
         """The corners of the region's boundary cells and the ellipse's vertices (ENU, m)."""
         parts = [np.empty((0, 2))]
         if self.cells.size:
-            boundary = self.cells & ~ndimage.binary_erosion(self.cells)
+            boundary = self.cells & ~_eroded(self.cells)
             rows, columns = np.nonzero(boundary)
             corners = np.unique(_cell_corners(rows, columns, 0.0), axis=0)
             parts.append(self.score.cells_to_enu(corners))

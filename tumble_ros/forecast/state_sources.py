@@ -28,11 +28,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from tumble_ros.forecast.covariance import (
     CovarianceCheck,
@@ -46,6 +45,9 @@ from tumble_ros.forecast.planar_state import (
     quaternion_norm_error,
 )
 from tumble_ros.forecast.state_samples import PoseSample, TwistSample
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 #: ``sensor_msgs/NavSatStatus.status`` from which a fix is used (STATUS_FIX; SBAS and GBAS
 #: fixes are better still). Below: STATUS_NO_FIX (-1), STATUS_UNKNOWN (-2).
@@ -112,6 +114,10 @@ def checked_vector(value: ArrayLike, name: str, size: int) -> FloatArray:
 
 def rotation_of(quaternion_xyzw: ArrayLike) -> Rotation:
     """The rotation of a quaternion (x, y, z, w), normalised by scipy."""
+    # Imported here: scipy.spatial takes half a second to import, and only the odometry and
+    # GNSS sources need it (not the node's start with the default pose and twist).
+    from scipy.spatial.transform import Rotation
+
     # scipy refuses read-only arrays (the samples' are): give it a copy
     return Rotation.from_quat(np.array(quaternion_xyzw, dtype=np.float64))
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from geometry_msgs.msg import PoseStamped, TwistStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -46,7 +46,6 @@ from sensor_msgs.msg import Imu, NavSatFix
 
 from tumble_ros.bag import tracker_messages
 from tumble_ros.forecast.geodesy import GeodeticOrigin
-from tumble_ros.forecast.gnss_converter import GnssStateConverter
 from tumble_ros.forecast.planar_state import (
     QUATERNION_NORM_TOLERANCE,
     StateError,
@@ -69,6 +68,9 @@ from tumble_ros.node import conversions
 from tumble_ros.node.diagnostics import Health
 from tumble_ros.node.guard import FaultGuard
 from tumble_ros.parameters import ParameterValue, number
+
+if TYPE_CHECKING:
+    from tumble_ros.forecast.gnss_converter import GnssStateConverter
 
 #: Throttle of the log lines about rejected and unusual input, s.
 INPUT_LOG_PERIOD_S = 2.0
@@ -307,6 +309,10 @@ class StateInput:
     # -- GNSS ----------------------------------------------------------------------------
     def _converter(self) -> GnssStateConverter:
         """The GNSS pairing, for the current origin and ``state.max_age_s`` (with the lock)."""
+        # Imported on the first GNSS message: it needs scipy.spatial, half a second to import,
+        # which the node's start with the other sources need not pay.
+        from tumble_ros.forecast.gnss_converter import GnssStateConverter
+
         values = self._values()
         origin = GeodeticOrigin.from_parameters(values)
         converter = self._gnss

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import CubicSpline
 
 #: Wake-term variants of eq. 23 (``model.wake``).
 WAKE_ABS, WAKE_SIGNED, WAKE_OFF = 0, 1, 2
@@ -179,6 +178,10 @@ class AeroTable:
             raise ValueError("aero table must start at alpha_deg = 0")
         alpha = np.radians(alpha_deg)
         breaks = np.append(alpha, alpha[0] + TWO_PI)
+        # Imported here: only a table needs scipy.interpolate, and it is slow to import (the
+        # node's start-up pays for it otherwise).
+        from scipy.interpolate import CubicSpline
+
         coef = np.empty((3, 4, alpha.size))
         for row, values in enumerate(columns):
             spline = CubicSpline(breaks, np.append(values, values[0]), bc_type="periodic")
