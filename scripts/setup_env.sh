@@ -58,8 +58,13 @@ _tumble_apt_install() {
     # Installs Debian packages when we are root and apt-get exists; otherwise says what to do.
     if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
         _tumble_log "installing $* with apt-get"
-        DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null &&
-            DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" >/dev/null
+        # one apt-get at a time: the two venvs may be prepared at once (.ci/run), and apt
+        # refuses a second process while the first holds its lock
+        (
+            flock 8 || exit 1
+            DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null &&
+                DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" >/dev/null
+        ) 8>"${TMPDIR:-/tmp}/tumble_ros_apt.lock"
     else
         _tumble_log "missing system package(s): $* (run: sudo apt-get install $*)"
         return 1
@@ -164,12 +169,13 @@ _tumble_setup_env() {
     mkdir -p "$repo/.cache" || return 1
     _tumble_select "$repo" || return 1
 
-    # One preparation at a time per work tree (two shells running the tests at once
-    # would otherwise build into the same build/ and install/).
+    # One preparation at a time per venv of a work tree (two shells running the tests at once
+    # would otherwise install into the same venv and build into the same build/ and install/);
+    # the two venvs have their own of each, and may be prepared at once (.ci/run does).
     (
         flock 9 || exit 1
         _tumble_prepare "$repo"
-    ) 9>"$repo/.cache/setup_env.lock" || return 1
+    ) 9>"$repo/.cache/setup_env.${TUMBLE_DEPS:-pinned}.lock" || return 1
 
     export VIRTUAL_ENV="$_tumble_venv"
     _tumble_prepend PATH "$VIRTUAL_ENV/bin"
