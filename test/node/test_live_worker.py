@@ -104,14 +104,15 @@ def test_the_worker_warms_up_answers_ticks_and_skips_a_tick_while_busy() -> None
         assert first.outline_enu_m.shape[0] >= 3 and first.iip_drag_enu_m is not None
         assert json.loads(first.geojson)["properties"]["refresh_seq"] == 1
 
-        # A large ensemble keeps the worker busy: the next tick is skipped, not queued.
-        client.worker.set_config(config(**{"footprint.ensemble_size": 20000}))
+        # A large ensemble keeps the worker busy (a second or more): the next tick, sent at
+        # once, is skipped, not queued.
+        client.worker.set_config(config(**{"footprint.ensemble_size": 4000}))
         assert client.worker.tick(lookup(100.5), 100.5)
         assert not client.worker.tick(lookup(101.0), 101.0)
         status = client.worker.status()
         assert status.skipped_busy == 1 and "still computing refresh 2" in status.last_skip_reason
         client.wait(lambda: len(client.updates) == 2, "the large refresh")
-        assert client.updates[1].seq == 2 and client.updates[1].ensemble_size == 20000
+        assert client.updates[1].seq == 2 and client.updates[1].ensemble_size == 4000
         assert client.worker.status().refreshes == 2
     finally:
         client.worker.stop(timeout_s=5.0)

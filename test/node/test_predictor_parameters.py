@@ -140,12 +140,15 @@ def test_an_integer_for_a_double_is_taken_as_that_double(probe: Any) -> None:
 
 
 def test_terminations_during_a_forecast_are_coalesced_never_dropped(probe: Any) -> None:
-    """With a 2 ms step limit a forecast takes about half a second: a burst piles up."""
+    """With a 2 ms step limit a forecast takes about half a second: a burst piles up. (The
+    ensemble is cut to 16 members meanwhile: at that step the default 256 take seconds each.)"""
     feed_state(probe)
-    (result,) = probe.set_parameters([Parameter("model.max_step_s", value=0.002)])
-    assert result.successful, result.reason
+    results = probe.set_parameters(
+        [Parameter("model.max_step_s", value=0.002), Parameter("ensemble.size", value=16)]
+    )
+    assert all(r.successful for r in results), [r.reason for r in results]
     try:
-        first_seq = max(r["seq"] for r in probe.records()) + 1
+        first_seq = max((r["seq"] for r in probe.records()), default=0) + 1
         stamps = [SEGMENT_NS + k * 10_000_000 for k in range(1, 7)]
         for stamp_ns in stamps:
             probe.stamped_pub.publish(Header(stamp=stamp_msg(stamp_ns)))
@@ -161,4 +164,6 @@ def test_terminations_during_a_forecast_are_coalesced_never_dropped(probe: Any) 
             assert record["coalesced_into"] > record["seq"]
             assert str(record["coalesced_into"]) in record["reason"]
     finally:
-        probe.set_parameters([Parameter("model.max_step_s", value=0.0)])
+        probe.set_parameters(
+            [Parameter("model.max_step_s", value=0.0), Parameter("ensemble.size", value=256)]
+        )
