@@ -382,8 +382,13 @@ def test_record_captures_a_replay(
             assert len(got_bytes) - size < 4 and not any(got_bytes[size:])
     with open_bag(everything) as bag:
         assert bag.storage == "mcap"
-        log_times = [m.log_time_ns for m in bag.messages(["/vehicle/pose"])]
-        assert (log_times[-1] - log_times[0]) / 1e9 == pytest.approx(2.0, abs=0.2)
+        log_times = [m.log_time_ns * 1e-9 for m in bag.messages(["/vehicle/pose"])]
+        # the log times are the reception times, at the replay's pace: 10 Hz at --rate 10 is
+        # 10 ms apart (the median: the first ones may come in a burst, once the recorder's
+        # reader has matched), and the whole 2 s flight takes no longer than 2 s to arrive
+        gaps = [b - a for a, b in zip(log_times, log_times[1:], strict=False)]
+        assert statistics.median(gaps) == pytest.approx(0.01, abs=0.002)
+        assert 1.0 < log_times[-1] - log_times[0] < 2.2
         (offered,) = bag.topics["/flight_termination"].offered_qos  # the replay's publisher
         assert offered.reliability == QosReliability.RELIABLE
         assert offered.durability == QosDurability.VOLATILE
