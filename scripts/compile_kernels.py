@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import os
 import sys
 import tempfile
@@ -28,15 +27,24 @@ from pathlib import Path
 
 
 def aero_table(path: Path) -> Path:
-    """The default vehicle's analytic coefficients tabulated every 10 deg (a CSV file)."""
+    """The default vehicle's analytic coefficients (`aerodynamics.coefficients`, eqs. 16-23)
+    tabulated every 10 deg, as a CSV file."""
+    import numpy as np
+
+    from tumble_ros.parameters import default_parameters
+    from tumble_ros.physics.aerodynamics import coefficients
+    from tumble_ros.physics.body import Body
+
+    body = Body.from_parameters(default_parameters())
+    alpha_deg = np.arange(0.0, 360.0, 10.0)
+    cl, cd, cm, _ = coefficients(
+        np.radians(alpha_deg), body.cl_alpha, body.cm_alpha, body.cd0, body.k_induced
+    )
     rows = ["alpha_deg,cl,cd,cm"]
-    cl_alpha, cm_alpha, cd0, k = 0.0955, -1.5 / 50.5 * 0.0955, 0.05, 1.24
-    for alpha_deg in range(0, 360, 10):
-        a = math.radians(alpha_deg)
-        cl = 0.5 * cl_alpha * math.sin(2.0 * a)
-        s = abs(math.sin(a))
-        cd = cd0 + k * cl * cl + 2.0 * math.pi * s / (4.0 + math.pi * s)
-        rows.append(f"{alpha_deg},{cl!r},{cd!r},{0.5 * cm_alpha * math.sin(2.0 * a)!r}")
+    rows += [
+        f"{a:g},{float(lift)!r},{float(drag)!r},{float(moment)!r}"
+        for a, lift, drag, moment in zip(alpha_deg, cl, cd, cm, strict=True)
+    ]
     path.write_text("\n".join(rows) + "\n", encoding="utf-8")
     return path
 

@@ -272,7 +272,7 @@ def test_a_climb_towards_a_keep_out_area_warns_then_violates_with_the_risk(
         ttv = entry["time_to_violation_s"]
         # below limits.warning_s, as the message gives it: rounded to the millisecond, so a
         # time a fraction of a millisecond short of it reads as limits.warning_s itself
-        assert ttv is not None and 0.0 <= ttv <= WARNING_S
+        assert ttv is not None and 0.0 < ttv <= WARNING_S
         truth = crossing - (alarm["stamp_s"] - vehicle.t0_s)
         assert abs(ttv - truth) < TTV_TOL_S, (ttv, truth)
         times.append(ttv)
